@@ -1,0 +1,137 @@
+"""Command-line interface: a thin layer over the library.
+
+Exit codes: 0 success; 1 a law diverged (or a check failed); 2 bad input (configuration,
+FMU, files), with a one-line reason on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from ilc_cosim.exceptions import IlcError
+
+__all__ = ["main"]
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from ilc_cosim.config import load_experiment, paper_experiment
+    from ilc_cosim.experiment import run_experiment
+    from ilc_cosim.io import load_run, save_run
+
+    cfg = load_experiment(args.experiment) if args.experiment else paper_experiment()
+    if args.iterations is not None:
+        import dataclasses
+
+        cfg = dataclasses.replace(cfg, iterations=args.iterations)
+    result = run_experiment(cfg, quiet=args.quiet)
+    out = Path(args.out) if args.out else Path("runs") / cfg.name
+    save_run(result, out, overwrite=args.overwrite)
+    print(f"run written to {out}")
+    for lr in result.laws:
+        m = lr.metrics[-1]
+        errs = ", ".join(f"{k} {v:.3e}" for k, v in m.max_abs_error.items())
+        print(f"  {lr.law.name}: {lr.verdict.status} after {lr.verdict.iterations} trials; "
+              f"final max|e|: {errs}")
+    if not args.no_report:
+        from ilc_cosim.report import write_report
+
+        report_dir = Path(args.report_dir) if args.report_dir else Path("reports") / cfg.name
+        written = write_report(load_run(out), report_dir, formats=("html", "pdf"))
+        for path in written:
+            print(f"report written to {path}")
+    if not result.ok:
+        bad = next(lr for lr in result.laws if not lr.verdict.ok)
+        print(f"error: law {bad.law.name!r} diverged: {bad.verdict.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_build_fmu(args: argparse.Namespace) -> int:
+    from ilc_cosim.fmu import ensure_fmu, export_fmu
+    from ilc_cosim.model import load_builtin_model
+
+    if args.out:
+        path = export_fmu(
+            load_builtin_model(args.model), Path(args.out), fmi_version=args.fmi_version,
+            n_substeps=args.n_substeps,
+        )
+    else:
+        path = ensure_fmu(args.model, fmi_version=args.fmi_version, n_substeps=args.n_substeps)
+    print(path)
+    return 0
+
+
+def _cmd_init(args: argparse.Namespace) -> int:
+    from ilc_cosim.config import paper_toml_text
+    from ilc_cosim.io import atomic_write_text
+
+    path = Path(args.file)
+    if path.exists() and not args.overwrite:
+        raise FileExistsError(f"{path}: exists; pass --overwrite to replace it")
+    atomic_write_text(path, paper_toml_text())
+    print(f"experiment template written to {path}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from ilc_cosim.io import load_run
+    from ilc_cosim.report import write_report
+
+    run = load_run(args.run_dir)
+    out = Path(args.out) if args.out else Path("reports") / run.info["name"]
+    for path in write_report(run, out, formats=tuple(args.format)):
+        print(f"report written to {path}")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="ilc-cosim", description="Iterative learning control by co-simulation."
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run an experiment (default: the paper's)")
+    run.add_argument("experiment", nargs="?", help="experiment TOML file (default: paper)")
+    run.add_argument("--out", help="run directory (default: runs/<name>)")
+    run.add_argument("--report-dir", help="report directory (default: reports/<name>)")
+    run.add_argument("--no-report", action="store_true", help="skip report generation")
+    run.add_argument("--iterations", type=int, help="override the number of iterations")
+    run.add_argument("--overwrite", action="store_true", help="replace an existing run")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_cmd_run)
+
+    build = sub.add_parser("build-fmu", help="generate and compile the built-in model's FMU")
+    build.add_argument("--model", default="robot3r")
+    build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2)
+    build.add_argument("--n-substeps", type=int, default=1)
+    build.add_argument("--out", help="FMU path (default: the cached fmus/ location)")
+    build.set_defaults(func=_cmd_build_fmu)
+
+    init = sub.add_parser("init", help="write a commented experiment template")
+    init.add_argument("file")
+    init.add_argument("--overwrite", action="store_true")
+    init.set_defaults(func=_cmd_init)
+
+    report = sub.add_parser("report", help="write the HTML/PDF report of a run directory")
+    report.add_argument("run_dir")
+    report.add_argument("--out", help="report directory (default: reports/<name>)")
+    report.add_argument("--format", nargs="+", choices=("html", "pdf"), default=["html", "pdf"])
+    report.set_defaults(func=_cmd_report)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (IlcError, FileExistsError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,432 @@
+"""Experiment configuration: frozen dataclasses that map one to one onto a TOML file.
+
+Unknown keys, wrong types and inconsistent values are :class:`ConfigError` naming the
+key and the file. ``load_experiment(path)`` reads a file; ``paper_experiment()`` returns
+the shipped paper experiment (``ilc_cosim/data/paper.toml``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ilc_cosim.exceptions import ConfigError
+from ilc_cosim.learning import FixedGains, LearningLaw, QFilter, SelfLearningGains
+from ilc_cosim.reference import Reference, time_grid
+
+__all__ = [
+    "PlantConfig",
+    "TrialConfig",
+    "StopConfig",
+    "ExperimentConfig",
+    "load_experiment",
+    "parse_experiment",
+    "paper_experiment",
+    "PAPER_TOML",
+]
+
+PAPER_TOML = "paper.toml"
+_MAX_ITERATIONS = 100_000
+_MAX_SAMPLES = 10_000_000
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Which plant, and how its variables map onto the learning problem.
+
+    Parameters
+    ----------
+    model : str or None
+        A built-in model (``"robot3r"``); exclusive with ``fmu``.
+    fmu : str or None
+        Path to any FMI 2.0/3.0 co-simulation FMU.
+    backend : {"fmu", "casadi"}
+        For a built-in model: step its generated FMU (default) or the CasADi model.
+    fmi_version : int
+        FMI version of the generated FMU (2 or 3).
+    n_substeps : int
+        RK4 substeps per communication step of the built-in model.
+    inputs : tuple of str
+        Input variables the law drives (one per tracked output).
+    outputs : tuple of str
+        Tracked output variables, in the order of ``inputs``.
+    velocities : tuple of str
+        Output variables that are the rates of ``outputs`` (empty: finite differences).
+    monitor : tuple of str
+        Further outputs with a reference that are measured but not learned (tip x, y).
+    parameters : Mapping[str, float]
+        Parameter values by variable name.
+    start : Mapping[str, float]
+        Start values by variable name (for the built-in model: state names).
+    align_start : bool
+        Start every trial on the reference (position and rate at t = 0) instead of
+        ``start``: the standard remedy for the initial-condition error.
+    start_variables : tuple of str
+        With ``align_start`` on a third-party FMU: the start-value variables of
+        ``outputs`` followed by those of ``velocities``.
+    """
+
+    model: str | None = "robot3r"
+    fmu: str | None = None
+    backend: str = "fmu"
+    fmi_version: int = 2
+    n_substeps: int = 1
+    inputs: tuple[str, ...] = ("tau1", "tau2", "tau3")
+    outputs: tuple[str, ...] = ("q1", "q2", "q3")
+    velocities: tuple[str, ...] = ("qd1", "qd2", "qd3")
+    monitor: tuple[str, ...] = ("x", "y")
+    parameters: Mapping[str, float] = field(default_factory=dict)
+    start: Mapping[str, float] = field(default_factory=dict)
+    align_start: bool = False
+    start_variables: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if (self.model is None) == (self.fmu is None):
+            raise ConfigError("plant: give exactly one of 'model' or 'fmu'")
+        if self.backend not in ("fmu", "casadi"):
+            raise ConfigError(f"plant.backend: expected 'fmu' or 'casadi', got {self.backend!r}")
+        if self.fmu is not None and self.backend != "fmu":
+            raise ConfigError("plant.backend: a third-party FMU needs backend = 'fmu'")
+        if self.fmi_version not in (2, 3):
+            raise ConfigError(f"plant.fmi_version: expected 2 or 3, got {self.fmi_version!r}")
+        if not isinstance(self.n_substeps, int) or self.n_substeps < 1:
+            raise ConfigError(
+                f"plant.n_substeps: expected an integer >= 1, got {self.n_substeps!r}"
+            )
+        if not self.inputs or len(self.inputs) != len(self.outputs):
+            raise ConfigError(
+                f"plant: expected one input per tracked output, got {len(self.inputs)} "
+                f"inputs and {len(self.outputs)} outputs"
+            )
+        if self.velocities and len(self.velocities) != len(self.outputs):
+            raise ConfigError(
+                f"plant.velocities: expected {len(self.outputs)} names (one per output) "
+                f"or none, got {len(self.velocities)}"
+            )
+        names = list(self.outputs) + list(self.velocities) + list(self.monitor)
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ConfigError(f"plant: output names used twice: {', '.join(sorted(dup))}")
+        if self.align_start and self.fmu is not None:
+            need = len(self.outputs) + len(self.velocities)
+            if len(self.start_variables) != need:
+                raise ConfigError(
+                    f"plant.start_variables: align_start on an FMU needs {need} names "
+                    f"(start variables of outputs then velocities), got {len(self.start_variables)}"
+                )
+
+    @property
+    def output_order(self) -> tuple[str, ...]:
+        """All outputs read per sample: tracked, velocities, monitored."""
+        return tuple(self.outputs) + tuple(self.velocities) + tuple(self.monitor)
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Trial length and communication step.
+
+    Parameters
+    ----------
+    duration : float
+        Trial length T, s.
+    step : float
+        Communication step dt, s; must divide ``duration``.
+    """
+
+    duration: float = 10.0
+    step: float = 0.001
+
+    def __post_init__(self) -> None:
+        n = round(self.duration / self.step) if self.step > 0 else 0
+        if n + 1 > _MAX_SAMPLES:
+            raise ConfigError(f"trial: {n + 1} samples exceed the limit of {_MAX_SAMPLES}")
+        time_grid(self.duration, self.step)
+
+
+@dataclass(frozen=True)
+class StopConfig:
+    """When a learning run stops before the iteration limit.
+
+    Parameters
+    ----------
+    tolerance : float or None
+        Converged when the max |e| over all tracked signals is at or below this value
+        (units of the tracked signals, rad for the 3R arm).
+    divergence_factor : float
+        Diverged when the max |e| exceeds this factor times that of the first trial.
+    """
+
+    tolerance: float | None = None
+    divergence_factor: float = 100.0
+
+    def __post_init__(self) -> None:
+        if self.tolerance is not None and not (
+            math.isfinite(self.tolerance) and self.tolerance > 0
+        ):
+            raise ConfigError(f"stop.tolerance: expected a number > 0, got {self.tolerance!r}")
+        if not (math.isfinite(self.divergence_factor) and self.divergence_factor > 1):
+            raise ConfigError(
+                f"stop.divergence_factor: expected a number > 1, got {self.divergence_factor!r}"
+            )
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A whole ILC experiment: plant, trial, reference, laws, iterations, stop rules."""
+
+    name: str
+    plant: PlantConfig
+    trial: TrialConfig
+    reference: Reference
+    laws: tuple[LearningLaw, ...]
+    iterations: int = 30
+    stop: StopConfig = field(default_factory=StopConfig)
+    description: str = ""
+    source: str = "<python>"
+
+    def __post_init__(self) -> None:
+        if not self.name or not all(c.isalnum() or c in "-_" for c in self.name):
+            raise ConfigError(
+                f"{self.source}: name: expected letters, digits, - or _, got {self.name!r}"
+            )
+        if not self.laws:
+            raise ConfigError(f"{self.source}: expected at least one [[laws]] table")
+        names = [law.name for law in self.laws]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"{self.source}: law names must be unique, got {names}")
+        if not isinstance(self.iterations, int) or not 1 <= self.iterations <= _MAX_ITERATIONS:
+            raise ConfigError(
+                f"{self.source}: iterations: expected an integer in 1..{_MAX_ITERATIONS}, "
+                f"got {self.iterations!r}"
+            )
+        signals = set(self.reference.signal_names)
+        missing = [s for s in self.plant.outputs + self.plant.monitor if s not in signals]
+        if missing:
+            raise ConfigError(
+                f"{self.source}: [reference] has no signal for {', '.join(missing)} "
+                f"(tracked and monitored outputs each need one)"
+            )
+        for law in self.laws:
+            law.check_size(len(self.plant.outputs))
+
+
+# -- TOML parsing ---------------------------------------------------------------------
+
+_TYPES = {float: "a number", int: "an integer", str: "a string", bool: "true or false"}
+
+
+def _value(table: Mapping[str, Any], key: str, kind: type, where: str, default: Any) -> Any:
+    if key not in table:
+        return default
+    v = table[key]
+    ok = isinstance(v, kind) and not (kind is not bool and isinstance(v, bool))
+    if kind is float and isinstance(v, int) and not isinstance(v, bool):
+        v, ok = float(v), True
+    if not ok:
+        raise ConfigError(f"{where}.{key}: expected {_TYPES[kind]}, got {v!r}")
+    return v
+
+
+def _names(table: Mapping[str, Any], key: str, where: str, default: tuple) -> tuple[str, ...]:
+    if key not in table:
+        return default
+    v = table[key]
+    if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
+        raise ConfigError(f"{where}.{key}: expected a list of strings, got {v!r}")
+    return tuple(v)
+
+
+def _numbers(table: Any, where: str) -> dict[str, float]:
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{where}: expected a table of name = number")
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"{where}.{k}: expected a number, got {v!r}")
+        out[k] = float(v)
+    return out
+
+
+def _check_keys(table: Any, allowed: set[str], where: str) -> None:
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{where}: expected a table, got {table!r}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
+        )
+
+
+def _gain(v: Any, where: str) -> Any:
+    if isinstance(v, list):
+        if len(v) > 1000:
+            raise ConfigError(f"{where}: expected at most 1000 values, got {len(v)}")
+        return tuple(v)
+    return v
+
+
+_LAW_GAINS = {
+    "pd": (FixedGains, ("kp", "kd")),
+    "self_learning": (SelfLearningGains, ("a_p", "b_p", "c_p", "a_d", "b_d", "c_d", "d_d")),
+}
+
+
+def _parse_law(table: Any, where: str) -> LearningLaw:
+    common = {"name", "type", "mode", "lead", "forgetting", "q_filter", "input_limit"}
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{where}: expected a table")
+    kind = _value(table, "type", str, where, None)
+    if kind not in _LAW_GAINS:
+        raise ConfigError(f"{where}.type: expected one of {', '.join(_LAW_GAINS)}, got {kind!r}")
+    cls, gain_keys = _LAW_GAINS[kind]
+    _check_keys(table, common | set(gain_keys), where)
+    missing = [k for k in gain_keys if k not in table]
+    if missing:
+        raise ConfigError(f"{where}: missing gain {missing[0]!r} for type {kind!r}")
+    try:
+        gains = cls(**{k: _gain(table[k], f"{where}.{k}") for k in gain_keys})
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    q_filter = None
+    if "q_filter" in table:
+        q = table["q_filter"]
+        _check_keys(q, {"cutoff", "order"}, f"{where}.q_filter")
+        q_filter = QFilter(
+            cutoff=_value(q, "cutoff", float, f"{where}.q_filter", None),
+            order=_value(q, "order", int, f"{where}.q_filter", 2),
+        )
+    limit = table.get("input_limit")
+    try:
+        return LearningLaw(
+            name=_value(table, "name", str, where, kind),
+            gains=gains,
+            mode=_value(table, "mode", str, where, "current"),
+            lead=_value(table, "lead", int, where, 0),
+            forgetting=_value(table, "forgetting", float, where, 0.0),
+            q_filter=q_filter,
+            input_limit=_gain(limit, f"{where}.input_limit") if limit is not None else None,
+        )
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> ExperimentConfig:
+    """Build an :class:`ExperimentConfig` from a parsed TOML document.
+
+    Raises
+    ------
+    ConfigError
+        For unknown keys, wrong types or inconsistent values, naming ``source`` and key.
+    """
+    top = {"name", "description", "iterations", "plant", "trial", "reference", "laws", "stop"}
+    _check_keys(data, top, source)
+    p = data.get("plant", {})
+    w = f"{source}: plant"
+    plant_keys = {
+        "model", "fmu", "backend", "fmi_version", "n_substeps", "inputs", "outputs",
+        "velocities", "monitor", "parameters", "start", "align_start", "start_variables",
+    }
+    _check_keys(p, plant_keys, w)
+    d = PlantConfig()
+    fmu = _value(p, "fmu", str, w, None)
+    if fmu is not None and not Path(fmu).is_absolute() and source not in ("<dict>", "<python>"):
+        fmu = str((Path(source).parent / fmu).resolve())
+    try:
+        plant = PlantConfig(
+            model=_value(p, "model", str, w, None if fmu else d.model),
+            fmu=fmu,
+            backend=_value(p, "backend", str, w, d.backend),
+            fmi_version=_value(p, "fmi_version", int, w, d.fmi_version),
+            n_substeps=_value(p, "n_substeps", int, w, d.n_substeps),
+            inputs=_names(p, "inputs", w, d.inputs),
+            outputs=_names(p, "outputs", w, d.outputs),
+            velocities=_names(p, "velocities", w, d.velocities),
+            monitor=_names(p, "monitor", w, d.monitor),
+            parameters=_numbers(p.get("parameters", {}), f"{w}.parameters"),
+            start=_numbers(p.get("start", {}), f"{w}.start"),
+            align_start=_value(p, "align_start", bool, w, False),
+            start_variables=_names(p, "start_variables", w, ()),
+        )
+        t = data.get("trial", {})
+        _check_keys(t, {"duration", "step"}, f"{source}: trial")
+        trial = TrialConfig(
+            duration=_value(t, "duration", float, f"{source}: trial", 10.0),
+            step=_value(t, "step", float, f"{source}: trial", 0.001),
+        )
+        s = data.get("stop", {})
+        _check_keys(s, {"tolerance", "divergence_factor"}, f"{source}: stop")
+        stop = StopConfig(
+            tolerance=_value(s, "tolerance", float, f"{source}: stop", None),
+            divergence_factor=_value(s, "divergence_factor", float, f"{source}: stop", 100.0),
+        )
+    except ConfigError as exc:
+        msg = str(exc)
+        raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+    r = data.get("reference")
+    if r is None:
+        raise ConfigError(f"{source}: missing [reference] table")
+    _check_keys(r, {"signals", "constants", "csv"}, f"{source}: reference")
+    signals = r.get("signals", {})
+    if not isinstance(signals, Mapping) or not all(isinstance(v, str) for v in signals.values()):
+        raise ConfigError(f"{source}: reference.signals: expected a table of name = \"expression\"")
+    csv_path = _value(r, "csv", str, f"{source}: reference", None)
+    if csv_path is not None and not Path(csv_path).is_absolute() and source != "<dict>":
+        csv_path = str(Path(source).parent / csv_path)
+    reference = Reference(
+        expressions=dict(signals),
+        constants=_numbers(r.get("constants", {}), f"{source}: reference.constants"),
+        csv_path=csv_path,
+        source=f"{source}: reference",
+    )
+    laws_data = data.get("laws", [])
+    if not isinstance(laws_data, list):
+        raise ConfigError(f"{source}: laws: expected an array of tables [[laws]]")
+    laws = tuple(_parse_law(t, f"{source}: laws[{i}]") for i, t in enumerate(laws_data))
+    return ExperimentConfig(
+        name=_value(data, "name", str, source, "experiment"),
+        description=_value(data, "description", str, source, ""),
+        plant=plant,
+        trial=trial,
+        reference=reference,
+        laws=laws,
+        iterations=_value(data, "iterations", int, source, 30),
+        stop=stop,
+        source=source,
+    )
+
+
+def load_experiment(path: str | Path) -> ExperimentConfig:
+    """Read an experiment TOML file.
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read, is not valid TOML, or its content is invalid.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read experiment file: {exc.strerror}") from None
+    if len(text) > 10_000_000:
+        raise ConfigError(f"{path}: file is larger than 10 MB; refusing to parse it")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    return parse_experiment(data, str(path))
+
+
+def paper_toml_text() -> str:
+    """The text of the shipped paper experiment (``ilc_cosim/data/paper.toml``)."""
+    return resources.files("ilc_cosim").joinpath("data", PAPER_TOML).read_text("utf-8")
+
+
+def paper_experiment() -> ExperimentConfig:
+    """The paper's experiment (two laws, 30 iterations, through the 3R FMU)."""
+    return parse_experiment(tomllib.loads(paper_toml_text()), f"ilc_cosim/data/{PAPER_TOML}")

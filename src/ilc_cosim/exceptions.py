@@ -1,0 +1,61 @@
+"""Exception and warning hierarchy of ilc-cosim.
+
+Every error raised for bad user input derives from :class:`IlcError` and from the
+built-in exception that fits (``ValueError``, ``RuntimeError``), so callers may catch
+either.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "IlcError",
+    "ConfigError",
+    "ModelError",
+    "FmuError",
+    "BuildError",
+    "DivergenceError",
+    "RegressionError",
+    "IlcWarning",
+    "ConvergenceWarning",
+    "InitialConditionWarning",
+]
+
+
+class IlcError(Exception):
+    """Base class of every error raised by ilc-cosim."""
+
+
+class ConfigError(IlcError, ValueError):
+    """A configuration value, file or parameter is invalid."""
+
+
+class ModelError(IlcError, ValueError):
+    """A plant model definition is inconsistent."""
+
+
+class FmuError(IlcError, RuntimeError):
+    """An FMU could not be loaded, is unsuitable, or an FMI call failed."""
+
+
+class BuildError(IlcError, RuntimeError):
+    """Generating or compiling C code (an FMU or a compiled function) failed."""
+
+
+class DivergenceError(IlcError, RuntimeError):
+    """A learning run diverged (non-finite signals or error growth)."""
+
+
+class RegressionError(IlcError, ValueError):
+    """A regression baseline is missing or malformed."""
+
+
+class IlcWarning(UserWarning):
+    """Base class of warnings issued by ilc-cosim."""
+
+
+class ConvergenceWarning(IlcWarning):
+    """A learning law did not converge, or convergence is not guaranteed."""
+
+
+class InitialConditionWarning(IlcWarning):
+    """The plant's initial state does not match the reference at t = 0."""

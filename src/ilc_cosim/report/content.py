@@ -1,0 +1,95 @@
+"""Text and tables of a report, taken from a run directory (nothing is recomputed)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ilc_cosim.io import RunData
+
+__all__ = ["ReportContent", "report_content"]
+
+
+@dataclass(frozen=True)
+class ReportContent:
+    """Everything a report shows, as plain data: title, sections of (heading, table)."""
+
+    title: str
+    summary: list[str]
+    tables: list[tuple[str, list[str], list[list[str]]]]
+    warnings: list[str]
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_fmt(x) for x in v)
+    return str(v)
+
+
+def report_content(run: RunData) -> ReportContent:
+    """Collect the report's text and tables from ``run``."""
+    info = run.info
+    cfg = info["config"]
+    plant = info["plant"]
+    summary = [
+        f"Experiment: {info['name']} - {info.get('description', '')}",
+        f"Created: {info['created']}; source: {info['source']}",
+        f"Plant: {plant.get('kind')} {plant.get('model')}"
+        + (f", FMU {plant.get('fmu')} (FMI {plant.get('fmi_version')}, sha256 "
+           f"{plant.get('sha256')})" if plant.get("kind") == "fmu" else ""),
+        f"Trial: {cfg['trial']['duration']} s at {cfg['trial']['step']} s; "
+        f"iterations: {cfg['iterations']}",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in info["versions"].items()),
+    ]
+    tables = []
+    params = cfg["plant"].get("parameters") or {}
+    tables.append(("Plant parameters set by the experiment (others: model defaults)",
+                   ["parameter", "value"], [[k, _fmt(v)] for k, v in params.items()]
+                   or [["(none)", ""]]))
+    tables.append(("Reference", ["signal", "expression"],
+                   [[k, v] for k, v in cfg["reference"]["signals"].items()]))
+    law_rows = []
+    for law in info["laws"]:
+        gains = "; ".join(f"{k} = {_fmt(v)}" for k, v in law["gains"].items())
+        law_rows.append([law["name"], law["type"], law["mode"], gains,
+                         _fmt(law["forgetting"]), _fmt(law["q_filter"])])
+    tables.append(("Learning laws", ["law", "type", "mode", "gains", "forgetting", "Q-filter"],
+                   law_rows))
+    signals = info["signals"]["tracked"] + info["signals"]["monitor"]
+    tol = cfg["stop"].get("tolerance")
+    comp = []
+    for law in info["laws"]:
+        name = law["name"]
+        finals = [_fmt(float(run.curve(name, s)[-1])) for s in signals]
+        first = [_fmt(float(run.curve(name, s)[0])) for s in signals]
+        reach = "-"
+        if tol is not None:
+            hits = [i + 1 for i, v in enumerate(
+                max(run.curve(name, s)[i] for s in info["signals"]["tracked"])
+                for i in range(len(run.curve(name, signals[0])))) if v <= tol]
+            reach = str(hits[0]) if hits else "not reached"
+        comp.append([name, law["verdict"]["status"], str(law["verdict"]["iterations"]),
+                     " / ".join(first), " / ".join(finals), reach])
+    tables.append((
+        "Comparison of the laws (max |e| per signal: " + " / ".join(signals) + ")",
+        ["law", "verdict", "trials", "first trial", "final trial",
+         f"trials to max|e| <= {tol}" if tol else "trials to tolerance"],
+        comp,
+    ))
+    verdicts = [[law["name"], law["verdict"]["status"], law["verdict"]["reason"]]
+                for law in info["laws"]]
+    tables.append(("Verdicts", ["law", "status", "reason"], verdicts))
+    analysis = info.get("analysis")
+    if analysis:
+        rows = [[a["law"], _fmt(a["spectral_radius"]), _fmt(a["norm_bound"]),
+                 str(a["converges"]), str(a["monotonic"]), _fmt(a["predicted_contraction"])]
+                for a in analysis]
+        tables.append(("Convergence analysis", ["law", "spectral radius", "norm bound",
+                                                "converges", "monotonic", "contraction"], rows))
+    return ReportContent(
+        title=f"ilc-cosim report: {info['name']}",
+        summary=summary,
+        tables=tables,
+        warnings=list(info.get("warnings", [])),
+    )

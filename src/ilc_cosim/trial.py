@@ -1,0 +1,158 @@
+"""One learning trial against a plant, and its recorded signals.
+
+Sampled-data convention: at each sample ``t_k`` the master reads the outputs, computes
+``u(t_k)`` from the stored input and the error, and holds it over ``[t_k, t_k + dt)``.
+The input computed at the last sample ``t_N`` is recorded but never applied, so every
+array of a trial has ``N + 1`` rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ilc_cosim.compiled import RowEvaluator
+from ilc_cosim.learning.law import LearningLaw
+from ilc_cosim.plant import Plant
+
+__all__ = ["TrialResult", "TrialRunner"]
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """Signals of one trial, each ``(n_samples, n_signals)``.
+
+    Attributes
+    ----------
+    iteration : int
+        1-based trial number.
+    y : ndarray
+        All plant outputs read (tracked, velocity, monitored), in the plant's order.
+    u : ndarray
+        Applied inputs.
+    u_ff : ndarray
+        Stored (feed-forward) input the trial started from.
+    e, de : ndarray
+        Error and error rate of the tracked signals (reference - output).
+    kp, kd : ndarray
+        Gains the law took at each sample (error-dependent for self-learning laws).
+    failure : str or None
+        Why the trial stopped early (FMU error), else ``None``; rows after the failure
+        are NaN.
+    """
+
+    iteration: int
+    y: np.ndarray
+    u: np.ndarray
+    u_ff: np.ndarray
+    e: np.ndarray
+    de: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    failure: str | None = None
+
+
+class TrialRunner:
+    """Runs trials of one law against one plant with preallocated buffers.
+
+    Parameters
+    ----------
+    plant : Plant
+        Its outputs are ordered: ``n`` tracked signals, then (if ``has_velocity``) their
+        ``n`` rates, then any monitored outputs.
+    law : LearningLaw
+        The law; its per-step part is compiled once.
+    r, rd : ndarray, shape (n_samples, n)
+        Desired tracked signals and their rates.
+    dt : float
+        Communication step, s.
+    has_velocity : bool
+        Whether the plant outputs the rates of the tracked signals. If not, the error rate
+        is the backward difference ``(e_k - e_{k-1}) / dt`` with ``de_0 = 0``.
+    compiled : bool
+        Compile the law's per-step part to C (falls back to CasADi if impossible).
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        law: LearningLaw,
+        r: np.ndarray,
+        rd: np.ndarray,
+        dt: float,
+        *,
+        has_velocity: bool,
+        compiled: bool = True,
+    ) -> None:
+        self.plant = plant
+        self.law = law
+        self.r = np.ascontiguousarray(r, dtype=float)
+        self.rd = np.ascontiguousarray(rd, dtype=float)
+        self.dt = float(dt)
+        self.has_velocity = has_velocity
+        n_samples, n = self.r.shape
+        self.n = n
+        ny = len(plant.output_names)
+        self._buffers = {
+            "y": np.empty((n_samples, ny)),
+            "u": np.empty((n_samples, n)),
+            "u_ff": np.empty((n_samples, n)),
+            "e": np.empty((n_samples, n)),
+            "de": np.empty((n_samples, n)),
+            "kp": np.empty((n_samples, n)),
+            "kd": np.empty((n_samples, n)),
+        }
+        b = self._buffers
+        self._law_step = RowEvaluator(
+            law.step_function(n), [b["u_ff"], b["e"], b["de"]], [b["u"], b["kp"], b["kd"]],
+            compiled=compiled,
+        )
+
+    def run(self, u_ff: np.ndarray, iteration: int) -> TrialResult:
+        """Reset the plant and run one trial from the stored input ``u_ff``."""
+        b = self._buffers
+        y, u, e, de = b["y"], b["u"], b["e"], b["de"]
+        b["u_ff"][:] = u_ff
+        for arr in b.values():
+            if arr is not b["u_ff"]:
+                arr.fill(np.nan)
+        r, rd, n, dt = self.r, self.rd, self.n, self.dt
+        plant, law_step, last = self.plant, self._law_step, r.shape[0] - 1
+        velocity = slice(n, 2 * n)
+        failure = None
+        plant.reset()
+        try:
+            for k in range(last + 1):
+                yk = y[k]
+                plant.read(yk)
+                np.subtract(r[k], yk[:n], out=e[k])
+                if self.has_velocity:
+                    np.subtract(rd[k], yk[velocity], out=de[k])
+                elif k == 0:
+                    de[0] = 0.0
+                else:
+                    np.subtract(e[k], e[k - 1], out=de[k])
+                    de[k] /= dt
+                law_step(k)
+                if k < last:
+                    plant.step(u[k], dt)
+        except Exception as exc:  # an FMU failure ends the trial, not the run
+            from ilc_cosim.exceptions import FmuError
+
+            if not isinstance(exc, FmuError):
+                raise
+            failure = str(exc)
+        return TrialResult(
+            iteration=iteration,
+            failure=failure,
+            **{name: arr.copy() for name, arr in b.items()},
+        )
+
+    def next_input(self, trial: TrialResult) -> np.ndarray:
+        """The stored input for the next trial (the law's between-trial update)."""
+        if not hasattr(self, "_increment") and self.law.learns_between_trials:
+            self._increment = self.law.increment_function(self.n, self.r.shape[0])
+        return self.law.update(
+            trial.u, trial.e, trial.de, self.dt, getattr(self, "_increment", None)
+        )

@@ -1,0 +1,128 @@
+"""Learning laws: the paper's gain functions, modes, options and parameter validation."""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ilc_cosim.exceptions import ConfigError
+from ilc_cosim.learning import FixedGains, LearningLaw, QFilter, SelfLearningGains
+
+SL = SelfLearningGains(a_p=2.0, b_p=3.0, c_p=4.0, a_d=0.5, b_d=1.5, c_d=2.0, d_d=3.0)
+
+
+def eval_gains(gains, e):
+    sym = ca.SX.sym("e", len(e))
+    kp, kd = gains.expressions(sym)
+    f = ca.Function("g", [sym], [kp, kd])
+    kp_v, kd_v = f(np.asarray(e, float))
+    return np.asarray(kp_v).ravel(), np.asarray(kd_v).ravel()
+
+
+def test_self_learning_gains_match_equations_3_and_4() -> None:
+    e = np.array([-0.7, 0.0, 0.3])
+    kp, kd = eval_gains(SL, e)
+    np.testing.assert_allclose(kp, 2.0 + 3.0 * (1 - 1 / np.cosh(4.0 * e)), rtol=1e-15)
+    np.testing.assert_allclose(kd, 0.5 + 1.5 / (1 + 2.0 * np.exp(3.0 * e)), rtol=1e-15)
+    # the paper's stated extremes: kp(0) = a_p, kd(0) = a_d + b_d/(1 + c_d)
+    assert kp[1] == pytest.approx(2.0)
+    assert kd[1] == pytest.approx(0.5 + 1.5 / 3.0)
+
+
+def test_gain_bounds_cover_every_value_the_law_takes() -> None:
+    (kp_lo, kp_hi), (kd_lo, kd_hi) = SL.bounds(1)
+    e = np.linspace(-5, 5, 201)
+    kp, kd = eval_gains(SL, e)
+    assert np.all(kp >= float(kp_lo) - 1e-12) and np.all(kp <= float(kp_hi) + 1e-12)
+    assert np.all(kd >= float(kd_lo) - 1e-12) and np.all(kd <= float(kd_hi) + 1e-12)
+
+
+def test_incremental_gain_is_kp_plus_kp_prime_times_e() -> None:
+    law = LearningLaw("sl", SL)
+    jac = law.increment_jacobians(1)
+    for e, de in [(0.2, 0.1), (-0.5, 2.0), (0.0, -1.0)]:
+        d_e, d_de = (float(v) for v in jac(e, de))
+        kp = 2.0 + 3.0 * (1 - 1 / math.cosh(4.0 * e))
+        dkp = 3.0 * 4.0 * math.tanh(4.0 * e) / math.cosh(4.0 * e)
+        z = 2.0 * math.exp(3.0 * e)
+        dkd = -1.5 * 3.0 * z / (1 + z) ** 2
+        assert d_e == pytest.approx(kp + dkp * e + dkd * de, rel=1e-12)
+        assert d_de == pytest.approx(0.5 + 1.5 / (1 + z), rel=1e-12)
+
+
+def test_modes_place_the_pd_term_in_the_trial_or_between_trials() -> None:
+    gains = FixedGains(kp=2.0, kd=0.5)
+    u_ff, e, de = np.array([1.0]), np.array([0.3]), np.array([-0.2])
+    for mode, inside in (("current", True), ("previous", False), ("both", True)):
+        u, kp, kd = LearningLaw("l", gains, mode=mode).step_function(1)(u_ff, e, de)
+        expected = 1.0 + (2.0 * 0.3 + 0.5 * -0.2 if inside else 0.0)
+        assert float(u) == pytest.approx(expected, rel=1e-15)
+        assert float(kp) == 2.0 and float(kd) == 0.5
+    u_applied = np.array([[1.0], [2.0], [3.0]])
+    errs = np.array([[0.1], [0.2], [0.3]])
+    rates = np.zeros((3, 1))
+    cur = LearningLaw("l", gains, mode="current").update(u_applied, errs, rates, 0.01)
+    np.testing.assert_array_equal(cur, u_applied)
+    prev = LearningLaw("l", gains, mode="previous").update(u_applied, errs, rates, 0.01)
+    np.testing.assert_allclose(prev, u_applied + 2.0 * errs)
+    lead = LearningLaw("l", gains, mode="previous", lead=1).update(u_applied, errs, rates, 0.01)
+    np.testing.assert_allclose(lead[:, 0], [1.4, 2.6, 3.6])
+
+
+def test_forgetting_and_input_limit() -> None:
+    law = LearningLaw("l", FixedGains(kp=1.0, kd=0.0), mode="current", forgetting=0.1,
+                      input_limit=(2.5,))
+    u_applied = np.array([[1.0], [3.0], [-4.0]])
+    out = law.update(u_applied, np.zeros((3, 1)), np.zeros((3, 1)), 0.01)
+    np.testing.assert_allclose(out[:, 0], [0.9, 2.5, -2.5])
+    u, _, _ = law.step_function(1)(np.array([2.0]), np.array([1.0]), np.array([0.0]))
+    assert float(u) == 2.5
+
+
+def test_q_filter_is_zero_phase_and_low_pass() -> None:
+    dt = 0.001
+    t = np.arange(0, 2, dt)
+    slow = np.sin(2 * np.pi * 1.0 * t)
+    fast = 0.5 * np.sin(2 * np.pi * 200.0 * t)
+    out = QFilter(cutoff=20.0, order=2).apply(np.column_stack([slow + fast]), dt)[:, 0]
+    inner = slice(200, -200)
+    # the 1 Hz part passes with no lag (|H|^2 at 1/20 of the cut-off is 1 - 1e-10)
+    np.testing.assert_allclose(out[inner], slow[inner], atol=2e-3)
+    with pytest.raises(ConfigError, match="Nyquist"):
+        QFilter(cutoff=600.0).apply(np.zeros((10, 1)), dt)
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), "2", True])
+def test_invalid_gain_is_a_config_error_naming_the_parameter(bad) -> None:
+    with pytest.raises(ConfigError, match="kd"):
+        FixedGains(kp=1.0, kd=bad)
+    with pytest.raises(ConfigError, match="b_p"):
+        SelfLearningGains(a_p=1, b_p=bad, c_p=1, a_d=1, b_d=1, c_d=1, d_d=1)
+
+
+def test_law_validation() -> None:
+    g = FixedGains(kp=1.0, kd=1.0)
+    with pytest.raises(ConfigError, match="mode"):
+        LearningLaw("l", g, mode="future")
+    with pytest.raises(ConfigError, match="forgetting"):
+        LearningLaw("l", g, forgetting=1.0)
+    with pytest.raises(ConfigError, match="c_d"):
+        SelfLearningGains(a_p=1, b_p=1, c_p=1, a_d=1, b_d=1, c_d=0.0, d_d=1)
+    with pytest.raises(ConfigError, match="1 or 3 values"):
+        LearningLaw("l", FixedGains(kp=[1.0, 2.0], kd=1.0)).step_function(3)
+
+
+finite = st.floats(min_value=0.0, max_value=1e6, allow_nan=False)
+
+
+@given(st.lists(finite, min_size=1, max_size=5), st.one_of(
+    st.floats(max_value=-1e-9), st.just(float("nan")), st.just(float("-inf"))))
+def test_any_list_with_a_bad_entry_is_rejected(values: list[float], bad: float) -> None:
+    FixedGains(kp=values, kd=values)  # valid lists are accepted
+    with pytest.raises(ConfigError, match="kp"):
+        FixedGains(kp=[*values, bad], kd=1.0)
