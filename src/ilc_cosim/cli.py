@@ -87,6 +87,15 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_baseline(args: argparse.Namespace) -> int:
+    from ilc_cosim.regression import baseline_main_check, baseline_main_save
+
+    if args.action == "save":
+        return baseline_main_save(args.run_dir, args.baseline_dir, args.rtol, args.atol)
+    plot = Path(args.plot) if args.plot else None
+    return baseline_main_check(args.run_dir, args.baseline_dir, args.rtol, args.atol, plot)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ilc-cosim", description="Iterative learning control by co-simulation."
@@ -120,6 +129,15 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("--out", help="report directory (default: reports/<name>)")
     report.add_argument("--format", nargs="+", choices=("html", "pdf"), default=["html", "pdf"])
     report.set_defaults(func=_cmd_report)
+
+    baseline = sub.add_parser("baseline", help="save or check a regression baseline of a run")
+    baseline.add_argument("action", choices=("save", "check"))
+    baseline.add_argument("run_dir")
+    baseline.add_argument("baseline_dir")
+    baseline.add_argument("--rtol", type=float, help="relative tolerance (overrides policy.json)")
+    baseline.add_argument("--atol", type=float, help="absolute tolerance, signal units")
+    baseline.add_argument("--plot", help="check only: write baseline-vs-current PNG here")
+    baseline.set_defaults(func=_cmd_baseline)
     return p
 
 

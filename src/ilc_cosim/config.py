@@ -212,7 +212,10 @@ class ExperimentConfig:
                 f"(tracked and monitored outputs each need one)"
             )
         for law in self.laws:
-            law.check_size(len(self.plant.outputs))
+            try:
+                law.check_size(len(self.plant.outputs))
+            except ConfigError as exc:
+                raise ConfigError(f"{self.source}: {exc}") from None
 
 
 # -- TOML parsing ---------------------------------------------------------------------

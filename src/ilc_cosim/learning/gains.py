@@ -99,9 +99,9 @@ class FixedGains:
             object.__setattr__(self, f.name, as_gain_tuple(f.name, getattr(self, f.name)))
 
     @property
-    def n_values(self) -> int:
-        """Largest per-signal length among the parameters (1 if all scalar)."""
-        return max(len(getattr(self, f.name)) for f in fields(self))
+    def lengths(self) -> dict[str, int]:
+        """Number of values of each parameter (1: shared by all signals)."""
+        return {f.name: len(getattr(self, f.name)) for f in fields(self)}
 
     def expressions(self, e: ca.SX) -> tuple[ca.SX, ca.SX]:
         """``(kp(e), kd(e))`` as SX column vectors of the length of ``e``."""
@@ -152,9 +152,9 @@ class SelfLearningGains:
             object.__setattr__(self, f.name, value)
 
     @property
-    def n_values(self) -> int:
-        """Largest per-signal length among the parameters (1 if all scalar)."""
-        return max(len(getattr(self, f.name)) for f in fields(self))
+    def lengths(self) -> dict[str, int]:
+        """Number of values of each parameter (1: shared by all signals)."""
+        return {f.name: len(getattr(self, f.name)) for f in fields(self)}
 
     def expressions(self, e: ca.SX) -> tuple[ca.SX, ca.SX]:
         """``(kp(e), kd(e))`` as SX column vectors (elementwise in ``e``)."""

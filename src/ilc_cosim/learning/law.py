@@ -121,13 +121,13 @@ class LearningLaw:
 
     def check_size(self, n: int) -> None:
         """Raise :class:`ConfigError` unless every per-signal parameter fits ``n`` signals."""
-        sizes = [self.gains.n_values] + (
-            [len(self.input_limit)] if self.input_limit is not None else []
-        )
-        for size in sizes:
+        sizes = dict(self.gains.lengths)
+        if self.input_limit is not None:
+            sizes["input_limit"] = len(self.input_limit)
+        for param, size in sizes.items():
             if size not in (1, n):
                 raise ConfigError(
-                    f"law {self.name!r}: per-signal parameters need 1 or {n} values "
+                    f"law {self.name!r}: {param} needs 1 or {n} values "
                     f"(one per tracked signal), got {size}"
                 )
 
