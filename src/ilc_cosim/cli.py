@@ -65,8 +65,8 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
 
 
 def _cmd_init(args: argparse.Namespace) -> int:
+    from ilc_cosim.atomic import atomic_write_text
     from ilc_cosim.config import paper_toml_text
-    from ilc_cosim.io import atomic_write_text
 
     path = Path(args.file)
     if path.exists() and not args.overwrite:

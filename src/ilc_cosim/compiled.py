@@ -12,7 +12,6 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -24,8 +23,9 @@ import casadi as ca
 import numpy as np
 
 from ilc_cosim.exceptions import BuildError, IlcWarning
+from ilc_cosim.fmu.build import find_compiler
 
-__all__ = ["RowEvaluator", "compile_function", "cache_dir", "find_compiler"]
+__all__ = ["RowEvaluator", "compile_function", "cache_dir"]
 
 
 def cache_dir() -> Path:
@@ -34,14 +34,6 @@ def cache_dir() -> Path:
     path = Path(root) if root else Path.home() / ".cache" / "ilc-cosim"
     path.mkdir(parents=True, exist_ok=True)
     return path
-
-
-def find_compiler() -> str | None:
-    """The C compiler to use: ``$CC``, else ``cc``, ``gcc`` or ``clang`` on PATH, else None."""
-    for candidate in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if candidate and shutil.which(candidate):
-            return candidate
-    return None
 
 
 def compile_function(fun: ca.Function, directory: Path | None = None) -> Path:
@@ -56,8 +48,6 @@ def compile_function(fun: ca.Function, directory: Path | None = None) -> Path:
         If no C compiler is found or compilation fails (the message holds its output).
     """
     compiler = find_compiler()
-    if compiler is None:
-        raise BuildError("no C compiler found (tried $CC, cc, gcc, clang)")
     directory = directory or cache_dir() / "functions"
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=directory) as tmp:
@@ -70,7 +60,8 @@ def compile_function(fun: ca.Function, directory: Path | None = None) -> Path:
         if target.exists():
             return target
         tmp_lib = Path(tmp) / target.name
-        cmd = [compiler, "-O3", "-fPIC", "-shared", str(source), "-o", str(tmp_lib), "-lm"]
+        cmd = [compiler, "-O3", "-fPIC", "-shared", "-ffp-contract=off", str(source), "-o",
+               str(tmp_lib), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise BuildError(

@@ -32,10 +32,11 @@ from typing import Any
 
 import numpy as np
 
+from ilc_cosim.atomic import dir_mode
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.experiment import ExperimentResult
 
-__all__ = ["save_run", "load_run", "RunData", "package_versions", "atomic_write_text"]
+__all__ = ["save_run", "load_run", "RunData", "package_versions", "run_json"]
 
 SIGNAL_FIELDS = ("y", "u", "u_ff", "e", "de", "kp", "kd")
 
@@ -49,19 +50,6 @@ def package_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file in the same directory and rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _jsonable(obj: Any) -> Any:
@@ -152,6 +140,7 @@ def save_run(result: ExperimentResult, directory: str | Path, *, overwrite: bool
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.partial-"))
     try:
+        os.chmod(staging, dir_mode())
         _write_contents(result, staging)
         if target.exists():
             old = target.with_name(f".{target.name}.old-{os.getpid()}")

@@ -44,15 +44,15 @@ import io
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from ilc_cosim.atomic import atomic_path, atomic_write_text
 from ilc_cosim.exceptions import RegressionError
 from ilc_cosim.experiment import ExperimentResult
-from ilc_cosim.io import RunData, atomic_write_text, load_run
+from ilc_cosim.io import RunData, load_run
 
 __all__ = [
     "FORMAT",
@@ -475,14 +475,8 @@ def plot_check(result: CheckResult, out_png: str | Path) -> Path:
                  fontsize=10)
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=100)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
     return out
 
 

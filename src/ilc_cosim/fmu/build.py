@@ -5,11 +5,11 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import tempfile
 import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from ilc_cosim.atomic import atomic_path
 from ilc_cosim.exceptions import BuildError
 
 __all__ = ["find_compiler", "compile_shared_library", "zip_directory", "platform_dir"]
@@ -79,18 +79,10 @@ def zip_directory(directory: Path, out_path: Path) -> Path:
     """
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".tmp", dir=out_path.parent)
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(tmp_name, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            for path in sorted(directory.rglob("*")):
-                if path.is_file():
-                    zf.write(path, path.relative_to(directory).as_posix())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_name, 0o666 & ~umask)  # mkstemp creates 0600; give the usual mode
-        os.replace(tmp_name, out_path)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
+    with atomic_path(out_path) as tmp_name, zipfile.ZipFile(
+        tmp_name, "w", compression=zipfile.ZIP_DEFLATED
+    ) as zf:
+        for path in sorted(directory.rglob("*")):
+            if path.is_file():
+                zf.write(path, path.relative_to(directory).as_posix())
     return out_path

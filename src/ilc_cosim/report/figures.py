@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ilc_cosim.atomic import atomic_path
 from ilc_cosim.io import RunData
 
 __all__ = ["paper_figures", "FIGURE_TITLES"]
@@ -34,9 +35,8 @@ def _pyplot():
 
 
 def _save(fig, path: Path) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
     return path
 
 

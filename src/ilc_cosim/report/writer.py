@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import base64
 import html
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from ilc_cosim.atomic import atomic_path, atomic_write_text
 from ilc_cosim.exceptions import ConfigError
-from ilc_cosim.io import RunData, atomic_write_text
+from ilc_cosim.io import RunData
 from ilc_cosim.report.content import ReportContent, report_content
 from ilc_cosim.report.figures import FIGURE_TITLES, paper_figures
 
@@ -69,29 +68,22 @@ def render_pdf(content: ReportContent, figures: dict[str, Path], path: Path) -> 
             wrapped.append(line[:110])
             line = "    " + line[110:]
         wrapped.append(line)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        with PdfPages(tmp) as pdf:
-            per_page = 60
-            for start in range(0, len(wrapped), per_page):
-                fig = plt.figure(figsize=(8.27, 11.69))
-                fig.text(0.05, 0.97, "\n".join(wrapped[start:start + per_page]), va="top",
-                         family="monospace", fontsize=7)
-                pdf.savefig(fig)
-                plt.close(fig)
-            for key, png in figures.items():
-                fig = plt.figure(figsize=(11.69, 8.27))
-                ax = fig.add_axes([0.02, 0.02, 0.96, 0.9])
-                ax.imshow(mpimg.imread(png))
-                ax.axis("off")
-                fig.suptitle(FIGURE_TITLES.get(key, key), fontsize=11)
-                pdf.savefig(fig)
-                plt.close(fig)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, PdfPages(tmp) as pdf:
+        per_page = 60
+        for start in range(0, len(wrapped), per_page):
+            fig = plt.figure(figsize=(8.27, 11.69))
+            fig.text(0.05, 0.97, "\n".join(wrapped[start:start + per_page]), va="top",
+                     family="monospace", fontsize=7)
+            pdf.savefig(fig)
+            plt.close(fig)
+        for key, png in figures.items():
+            fig = plt.figure(figsize=(11.69, 8.27))
+            ax = fig.add_axes([0.02, 0.02, 0.96, 0.9])
+            ax.imshow(mpimg.imread(png))
+            ax.axis("off")
+            fig.suptitle(FIGURE_TITLES.get(key, key), fontsize=11)
+            pdf.savefig(fig)
+            plt.close(fig)
 
 
 def write_report(

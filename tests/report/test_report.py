@@ -1,0 +1,80 @@
+"""Reports: self-contained HTML with every figure, a PDF with the key text; and the
+paper experiment checked against its committed regression baseline."""
+
+from __future__ import annotations
+
+import warnings
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from ilc_cosim.config import paper_experiment
+from ilc_cosim.exceptions import InitialConditionWarning
+from ilc_cosim.experiment import run_experiment
+from ilc_cosim.io import load_run, save_run
+from ilc_cosim.regression import check_baseline
+from ilc_cosim.report import FIGURE_TITLES, write_report
+
+BASELINE = Path(__file__).parents[1] / "data" / "baselines" / "paper"
+
+
+class _Collector(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.resources: list[str] = []
+        self.figures: list[str] = []
+        self.text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        for key in ("src", "href"):
+            if key in a:
+                self.resources.append(a[key])
+        if tag == "figure":
+            self.figures.append(a.get("id", ""))
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory) -> Path:
+    """The full paper experiment (30 iterations through the FMU), saved."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InitialConditionWarning)
+        result = run_experiment(paper_experiment(), quiet=True)
+    return save_run(result, tmp_path_factory.mktemp("paper") / "run")
+
+
+def test_paper_experiment_matches_the_committed_baseline(paper_run: Path) -> None:
+    result = check_baseline(load_run(paper_run), BASELINE)
+    assert result.ok, result.summary()
+    assert result.n_checked == 2 * 30 * 5 * 2  # laws x iterations x signals x columns
+
+
+def test_html_is_self_contained_and_holds_every_figure(paper_run: Path, tmp_path: Path) -> None:
+    html_path, pdf_path = write_report(load_run(paper_run), tmp_path, formats=("html", "pdf"))
+    parser = _Collector()
+    parser.feed(html_path.read_text())
+    assert parser.resources, "no figures embedded"
+    assert all(r.startswith("data:image/png;base64,") for r in parser.resources)
+    assert sorted(parser.figures) == sorted(f"fig-{k}" for k in FIGURE_TITLES)
+    text = " ".join(parser.text)
+    run = load_run(paper_run)
+    for law in ("pd", "self_learning"):
+        assert law in text
+        final = run.curve(law, "x")[-1]
+        assert f"{final:.4g}" in text
+    assert "sha256" in text and "InitialConditionWarning" in text
+
+    from pypdf import PdfReader
+
+    reader = PdfReader(pdf_path)
+    assert len(reader.pages) >= 1 + len(FIGURE_TITLES)
+    pdf_text = "\n".join(page.extract_text() for page in reader.pages)
+    for law in ("pd", "self_learning"):
+        assert law in pdf_text
+        assert f"{run.curve(law, 'q1')[-1]:.4g}" in pdf_text
+    for title in FIGURE_TITLES.values():
+        assert title[:30] in pdf_text
