@@ -25,7 +25,7 @@ import numpy as np
 from ilc_cosim.exceptions import BuildError, IlcWarning
 from ilc_cosim.fmu.build import find_compiler
 
-__all__ = ["RowEvaluator", "compile_function", "cache_dir"]
+__all__ = ["RowEvaluator", "compile_function", "compile_c", "generate_c", "cache_dir"]
 
 
 def cache_dir() -> Path:
@@ -36,11 +36,25 @@ def cache_dir() -> Path:
     return path
 
 
-def compile_function(fun: ca.Function, directory: Path | None = None) -> Path:
-    """Generate C for ``fun``, compile it into a shared library and return its path.
+def generate_c(fun: ca.Function) -> str:
+    """C source of ``fun`` from CasADi's code generator (``casadi_int`` is ``long``)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{fun.name()}.c", {"with_header": False, "casadi_int": "long"})
+        gen.add(fun)
+        return Path(gen.generate(tmp + os.sep)).read_text()
 
-    The library is cached under ``directory`` (default :func:`cache_dir`) by a hash of
-    the generated source, and written atomically.
+
+def compile_c(
+    name: str,
+    files: dict[str, str],
+    main: str,
+    *,
+    flags: Sequence[str] = (),
+    directory: Path | None = None,
+) -> Path:
+    """Compile ``files[main]`` (which may ``#include`` the other ``files``) to a shared
+    library, cached under ``directory`` (default ``cache_dir()/functions``) by a hash of
+    the sources, flags and compiler, and written atomically.
 
     Raises
     ------
@@ -50,25 +64,29 @@ def compile_function(fun: ca.Function, directory: Path | None = None) -> Path:
     compiler = find_compiler()
     directory = directory or cache_dir() / "functions"
     directory.mkdir(parents=True, exist_ok=True)
+    digest = hashlib.sha256(compiler.encode() + "\0".join(flags).encode())
+    for fname in sorted(files):
+        digest.update(fname.encode() + b"\0" + files[fname].encode() + b"\0")
+    target = directory / f"{name}_{digest.hexdigest()[:16]}.so"
+    if target.exists():
+        return target
     with tempfile.TemporaryDirectory(dir=directory) as tmp:
-        gen = ca.CodeGenerator(f"{fun.name()}.c", {"with_header": False, "casadi_int": "long"})
-        gen.add(fun)
-        source = Path(gen.generate(tmp + os.sep))
-        code = source.read_bytes()
-        key = hashlib.sha256(code + fun.name().encode() + compiler.encode()).hexdigest()[:16]
-        target = directory / f"{fun.name()}_{key}.so"
-        if target.exists():
-            return target
+        for fname, text in files.items():
+            (Path(tmp) / fname).write_text(text)
         tmp_lib = Path(tmp) / target.name
-        cmd = [compiler, "-O3", "-fPIC", "-shared", "-ffp-contract=off", str(source), "-o",
-               str(tmp_lib), "-lm"]
+        cmd = [compiler, "-O3", "-fPIC", "-shared", "-ffp-contract=off", *flags,
+               str(Path(tmp) / main), "-o", str(tmp_lib), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
-            raise BuildError(
-                f"compiling {fun.name()!r} failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}"
-            )
+            raise BuildError(f"compiling {name!r} failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
         os.replace(tmp_lib, target)
     return target
+
+
+def compile_function(fun: ca.Function, directory: Path | None = None) -> Path:
+    """Generate C for ``fun``, compile it into a shared library and return its path."""
+    name = fun.name()
+    return compile_c(name, {f"{name}.c": generate_c(fun)}, f"{name}.c", directory=directory)
 
 
 class RowEvaluator:

@@ -8,11 +8,13 @@ array of a trial has ``N + 1`` rows.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 from ilc_cosim.compiled import RowEvaluator
+from ilc_cosim.exceptions import BuildError, FmuError
 from ilc_cosim.learning.law import LearningLaw
 from ilc_cosim.plant import Plant
 
@@ -71,7 +73,10 @@ class TrialRunner:
         Whether the plant outputs the rates of the tracked signals. If not, the error rate
         is the backward difference ``(e_k - e_{k-1}) / dt`` with ``de_0 = 0``.
     compiled : bool
-        Compile the law's per-step part to C (falls back to CasADi if impossible).
+        Compile the law's per-step part to C (falls back to CasADi if impossible). For a
+        plant that offers ``native_interface()`` (an :class:`~ilc_cosim.fmu.FmuPlant`),
+        the whole trial loop runs in C (:mod:`ilc_cosim.native_loop`), with a one-line
+        notice and the Python loop as fallback when no C compiler is available.
     """
 
     def __init__(
@@ -104,24 +109,62 @@ class TrialRunner:
             "kd": np.empty((n_samples, n)),
         }
         b = self._buffers
+        step_fn = law.step_function(n)
+        self._native = None
+        if compiled and hasattr(plant, "native_interface"):
+            from ilc_cosim.native_loop import CompiledTrialLoop
+
+            try:
+                self._native = CompiledTrialLoop(step_fn)
+            except BuildError as exc:
+                print(f"notice: trial loop not compiled, using the Python loop: "
+                      f"{str(exc).splitlines()[0]}", file=sys.stderr)
         self._law_step = RowEvaluator(
-            law.step_function(n), [b["u_ff"], b["e"], b["de"]], [b["u"], b["kp"], b["kd"]],
-            compiled=compiled,
+            step_fn, [b["u_ff"], b["e"], b["de"]], [b["u"], b["kp"], b["kd"]],
+            compiled=compiled and self._native is None,
         )
+
+    @property
+    def native(self) -> bool:
+        """Whether trials run in the compiled C loop."""
+        return self._native is not None
 
     def run(self, u_ff: np.ndarray, iteration: int) -> TrialResult:
         """Reset the plant and run one trial from the stored input ``u_ff``."""
         b = self._buffers
-        y, u, e, de = b["y"], b["u"], b["e"], b["de"]
         b["u_ff"][:] = u_ff
         for arr in b.values():
             if arr is not b["u_ff"]:
                 arr.fill(np.nan)
+        self.plant.reset()
+        if self._native is not None:
+            failure = self._run_native()
+        else:
+            failure = self._run_python()
+        return TrialResult(
+            iteration=iteration,
+            failure=failure,
+            **{name: arr.copy() for name, arr in b.items()},
+        )
+
+    def _run_native(self) -> str | None:
+        plant = self.plant
+        t, fail = self._native.run(
+            plant.native_interface(), n=self.n, has_velocity=self.has_velocity, dt=self.dt,
+            r=self.r, rd=self.rd, buffers=self._buffers,
+        )
+        try:
+            plant.finish_native(t, fail)
+        except FmuError as exc:
+            return str(exc)
+        return None
+
+    def _run_python(self) -> str | None:
+        b = self._buffers
+        y, u, e, de = b["y"], b["u"], b["e"], b["de"]
         r, rd, n, dt = self.r, self.rd, self.n, self.dt
         plant, law_step, last = self.plant, self._law_step, r.shape[0] - 1
         velocity = slice(n, 2 * n)
-        failure = None
-        plant.reset()
         try:
             for k in range(last + 1):
                 yk = y[k]
@@ -137,17 +180,9 @@ class TrialRunner:
                 law_step(k)
                 if k < last:
                     plant.step(u[k], dt)
-        except Exception as exc:  # an FMU failure ends the trial, not the run
-            from ilc_cosim.exceptions import FmuError
-
-            if not isinstance(exc, FmuError):
-                raise
-            failure = str(exc)
-        return TrialResult(
-            iteration=iteration,
-            failure=failure,
-            **{name: arr.copy() for name, arr in b.items()},
-        )
+        except FmuError as exc:  # an FMU failure ends the trial, not the run
+            return str(exc)
+        return None
 
     def next_input(self, trial: TrialResult) -> np.ndarray:
         """The stored input for the next trial (the law's between-trial update)."""

@@ -15,6 +15,7 @@ import shutil
 import zipfile
 from collections import deque
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree
@@ -23,7 +24,7 @@ import numpy as np
 
 from ilc_cosim.exceptions import FmuError
 
-__all__ = ["FmuPlant", "FmuState"]
+__all__ = ["FmuPlant", "FmuState", "NativeInterface"]
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _REAL_TYPES = {"Real", "Float64"}
@@ -92,6 +93,25 @@ def _read_model_description(path: Path) -> tuple[Any, dict[str, str]]:
         )
     cs = root.find("CoSimulation")
     return md, dict(cs.attrib) if cs is not None else {}
+
+
+@dataclass(frozen=True)
+class NativeInterface:
+    """What a compiled trial loop needs to call an FMU directly (see ``native_interface``).
+
+    ``component`` and the function entries are raw addresses; ``vr_in``/``vr_out`` are
+    ctypes arrays of value references.
+    """
+
+    fmi_version: int
+    component: int
+    set_real: int
+    get_real: int
+    do_step: int
+    vr_in: Any
+    vr_out: Any
+    n_in: int
+    n_out: int
 
 
 class FmuPlant:
@@ -355,6 +375,43 @@ class FmuPlant:
         if status > 1:
             self._fail(f"doStep from t = {self.t!r} s to t = {self.t + dt!r} s", status)
         self.t += dt
+
+    def native_interface(self) -> NativeInterface:
+        """Addresses of the FMI functions and buffers, for a loop compiled to C.
+
+        The addresses are valid until :meth:`close` (or a re-instantiation in
+        :meth:`reset`: fetch them again after every reset).
+        """
+        self._check_open()
+
+        def addr(fn: Any) -> int:
+            return ctypes.cast(fn, ctypes.c_void_p).value or 0
+
+        return NativeInterface(
+            fmi_version=self.fmi_version,
+            component=ctypes.cast(self._comp, ctypes.c_void_p).value or 0,
+            set_real=addr(self._c_set_real),
+            get_real=addr(self._c_get_real),
+            do_step=addr(self._c_do_step),
+            vr_in=self._vr_in,
+            vr_out=self._vr_out,
+            n_in=self._n_in,
+            n_out=self._n_out,
+        )
+
+    def finish_native(self, t: float, failure: tuple[str, int] | None = None) -> None:
+        """Record the time reached by a compiled loop; raise its failure as FmuError.
+
+        Parameters
+        ----------
+        t : float
+            Communication time the FMU reached, s.
+        failure : (str, int) or None
+            What failed (e.g. ``"doStep from t = 1.0 s"``) and the FMI status.
+        """
+        self.t = t
+        if failure is not None:
+            self._fail(*failure)
 
     def _fail(self, what: str, status: int) -> None:
         raise FmuError(f"{self.path}: {what} failed at t = {self.t!r} s with FMI status "
