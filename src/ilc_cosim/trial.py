@@ -77,6 +77,9 @@ class TrialRunner:
         plant that offers ``native_interface()`` (an :class:`~ilc_cosim.fmu.FmuPlant`),
         the whole trial loop runs in C (:mod:`ilc_cosim.native_loop`), with a one-line
         notice and the Python loop as fallback when no C compiler is available.
+    native : bool
+        Allow the compiled C trial loop (default); ``False`` keeps the Python loop (the
+        reference implementation) even for an FMU.
     """
 
     def __init__(
@@ -89,6 +92,7 @@ class TrialRunner:
         *,
         has_velocity: bool,
         compiled: bool = True,
+        native: bool = True,
     ) -> None:
         self.plant = plant
         self.law = law
@@ -111,7 +115,7 @@ class TrialRunner:
         b = self._buffers
         step_fn = law.step_function(n)
         self._native = None
-        if compiled and hasattr(plant, "native_interface"):
+        if compiled and native and hasattr(plant, "native_interface"):
             from ilc_cosim.native_loop import CompiledTrialLoop
 
             try:
@@ -159,24 +163,34 @@ class TrialRunner:
             return str(exc)
         return None
 
+    def _row_views(self) -> tuple[list, ...]:
+        """Per-sample views of the buffers, made once so the loop allocates no arrays."""
+        if not hasattr(self, "_rows"):
+            b, n = self._buffers, self.n
+            y = b["y"]
+            self._rows = (
+                list(y), [row[:n] for row in y], [row[n:2 * n] for row in y],
+                list(self.r), list(self.rd), list(b["e"]), list(b["de"]), list(b["u"]),
+            )
+        return self._rows
+
     def _run_python(self) -> str | None:
-        b = self._buffers
-        y, u, e, de = b["y"], b["u"], b["e"], b["de"]
-        r, rd, n, dt = self.r, self.rd, self.n, self.dt
-        plant, law_step, last = self.plant, self._law_step, r.shape[0] - 1
-        velocity = slice(n, 2 * n)
+        y, y_pos, y_vel, r, rd, e, de, u = self._row_views()
+        plant, law_step, dt = self.plant, self._law_step, self.dt
+        last = len(y) - 1
+        subtract, divide = np.subtract, np.divide
+        has_velocity = self.has_velocity
         try:
             for k in range(last + 1):
-                yk = y[k]
-                plant.read(yk)
-                np.subtract(r[k], yk[:n], out=e[k])
-                if self.has_velocity:
-                    np.subtract(rd[k], yk[velocity], out=de[k])
+                plant.read(y[k])
+                subtract(r[k], y_pos[k], out=e[k])
+                if has_velocity:
+                    subtract(rd[k], y_vel[k], out=de[k])
                 elif k == 0:
-                    de[0] = 0.0
+                    de[0].fill(0.0)
                 else:
-                    np.subtract(e[k], e[k - 1], out=de[k])
-                    de[k] /= dt
+                    subtract(e[k], e[k - 1], out=de[k])
+                    divide(de[k], dt, out=de[k])
                 law_step(k)
                 if k < last:
                     plant.step(u[k], dt)
