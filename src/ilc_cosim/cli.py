@@ -96,6 +96,14 @@ def _cmd_baseline(args: argparse.Namespace) -> int:
     return baseline_main_check(args.run_dir, args.baseline_dir, args.rtol, args.atol, plot)
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from ilc_cosim.sweep import run_sweep_cli
+
+    return run_sweep_cli(args.sweep, executor=args.executor, scheduler=args.scheduler,
+                         workers=args.workers, out=Path(args.out) if args.out else None,
+                         quiet=args.quiet)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ilc-cosim", description="Iterative learning control by co-simulation."
@@ -138,6 +146,15 @@ def _parser() -> argparse.ArgumentParser:
     baseline.add_argument("--atol", type=float, help="absolute tolerance, signal units")
     baseline.add_argument("--plot", help="check only: write baseline-vs-current PNG here")
     baseline.set_defaults(func=_cmd_baseline)
+
+    sweep = sub.add_parser("sweep", help="run a parameter sweep / Monte Carlo study")
+    sweep.add_argument("sweep", help="sweep TOML file")
+    sweep.add_argument("--executor", choices=["local", "dask", "serial"], default=None)
+    sweep.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+    sweep.add_argument("--workers", type=int, help="pool size / local Dask cluster workers")
+    sweep.add_argument("--out", help="output directory (default sweeps/<name>)")
+    sweep.add_argument("--quiet", action="store_true")
+    sweep.set_defaults(func=_cmd_sweep)
     return p
 
 

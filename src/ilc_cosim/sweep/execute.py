@@ -1,0 +1,257 @@
+"""Run a sweep: serially, on a local process pool (default) or on Dask distributed.
+
+Every executor ships the same top-level :func:`~ilc_cosim.sweep.point.run_point` with a
+plain dict per point; the parent process writes each result as it arrives. The FMU of a
+built-in model is built (or found cached) once in the parent before dispatch, so the
+workers load it from the cache.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import sys
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+
+from ilc_cosim.exceptions import ConfigError, IlcError
+from ilc_cosim.sweep.point import failed_record, run_point
+from ilc_cosim.sweep.sampling import SweepPlan, build_plan
+from ilc_cosim.sweep.spec import SweepSpec, load_sweep
+from ilc_cosim.sweep.store import SweepStore, load_points
+
+__all__ = ["SweepResult", "run_sweep", "run_sweep_cli", "EXECUTORS"]
+
+EXECUTORS = ("local", "dask", "serial")
+Sink = Callable[[dict], None]
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What a sweep run left on disk.
+
+    Attributes
+    ----------
+    out_dir : Path
+    spec_hash : str
+    points : tuple of dict
+        Every finished point record (this run and earlier ones), by index.
+    computed : tuple of int
+        Indices computed by this call (the others were already on disk).
+    missing : tuple of int
+        Indices still without a result (a worker process died, the cluster failed).
+    """
+
+    out_dir: Path
+    spec_hash: str
+    points: tuple[dict, ...]
+    computed: tuple[int, ...]
+    missing: tuple[int, ...]
+
+    def count(self, status: str) -> int:
+        """Number of points with ``status`` ("ok", "diverged", "failed")."""
+        return sum(1 for p in self.points if p["status"] == status)
+
+    @property
+    def complete(self) -> bool:
+        """True when every point has a result."""
+        return not self.missing
+
+
+def _prepare(plan: SweepPlan) -> None:
+    plant = plan.config.plant
+    if plant.fmu is None and plant.backend == "fmu":
+        from ilc_cosim.fmu import ensure_fmu
+
+        ensure_fmu(plant.model, fmi_version=plant.fmi_version, n_substeps=plant.n_substeps)
+
+
+def _run_serial(todo: list[dict], sink: Sink, workers: int | None, scheduler: str | None
+                ) -> None:
+    for point in todo:
+        sink(run_point(point))
+
+
+def _run_local(todo: list[dict], sink: Sink, workers: int | None, scheduler: str | None
+               ) -> None:
+    n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+        futures = {pool.submit(run_point, p): p for p in todo}
+        for fut in as_completed(futures):
+            try:
+                sink(fut.result())
+            except BrokenProcessPool:
+                continue  # left missing: rerun to compute it
+
+
+def _run_dask(todo: list[dict], sink: Sink, workers: int | None, scheduler: str | None
+              ) -> None:
+    try:
+        from distributed import Client, LocalCluster
+        from distributed import as_completed as dask_completed
+        from distributed.scheduler import KilledWorker
+    except ImportError:
+        raise IlcError("executor 'dask' needs dask distributed: pip install 'dask[distributed]'"
+                       ) from None
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(
+            n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+            dashboard_address=None, silence_logs=logging.ERROR,
+        )
+        client = Client(cluster)
+    try:
+        futures = client.map(run_point, todo, pure=False)
+        by_key = {f.key: p for f, p in zip(futures, todo, strict=True)}
+        for fut in dask_completed(futures):
+            try:
+                sink(fut.result())
+            except KilledWorker as exc:  # the point killed its workers: record it
+                sink(failed_record(by_key[fut.key], f"worker died running the point: {exc}"))
+            except Exception:  # cluster trouble: left missing, a rerun computes it
+                continue
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+_RUNNERS = {"serial": _run_serial, "local": _run_local, "dask": _run_dask}
+
+
+def run_sweep(
+    spec: SweepSpec | str | Path,
+    *,
+    out_dir: str | Path,
+    executor: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    quiet: bool = False,
+) -> SweepResult:
+    """Run every point of a sweep not yet in ``out_dir``.
+
+    Parameters
+    ----------
+    spec : SweepSpec, str or Path
+        A sweep, or the path of a sweep TOML file.
+    out_dir : str or Path
+        Output directory; rerunning into it with the same spec computes only the missing
+        points.
+    executor : {"local", "dask", "serial"}
+        Local process pool (spawn context), Dask distributed, or this process.
+    workers : int or None
+        Local pool size, or the workers of the Dask ``LocalCluster`` started when no
+        ``scheduler`` is given; default ``os.cpu_count()``.
+    scheduler : str or None
+        Address of a running Dask scheduler (``tcp://host:8786``); implies ``"dask"``.
+        Its workers need ilc-cosim installed and the same paths for files the experiment
+        names (FMUs, reference CSVs).
+    quiet : bool
+        No progress bar.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ConfigError
+        For a bad spec, a bad executor, or an output directory of another sweep.
+    """
+    if scheduler is not None:
+        executor = "dask"
+    if executor not in EXECUTORS:
+        raise ConfigError(f"executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise ConfigError(f"workers: expected an integer >= 1, got {workers!r}")
+    if not isinstance(spec, SweepSpec):
+        spec = load_sweep(spec)
+    plan = build_plan(spec)
+    store = SweepStore(out_dir, plan)
+    todo = [p for p in plan.points if p["index"] not in store.done]
+    computed: list[int] = []
+    if todo:
+        _prepare(plan)
+        bar = _progress(len(todo), spec.name, quiet)
+        counts = {"ok": 0, "diverged": 0, "failed": 0}
+
+        def sink(record: dict) -> None:
+            store.write_point(record)
+            computed.append(record["index"])
+            counts[record["status"]] = counts.get(record["status"], 0) + 1
+            if bar is not None:
+                bar.set_postfix(counts, refresh=False)
+                bar.update(1)
+
+        try:
+            _RUNNERS[executor](todo, sink, workers, scheduler)
+        finally:
+            if bar is not None:
+                bar.close()
+    from ilc_cosim.sweep.summary import write_summary
+
+    points = tuple(p for p in load_points(store.out_dir) if p.get("spec_hash") == plan.spec_hash)
+    write_summary(store.out_dir)
+    done = {p["index"] for p in points}
+    missing = tuple(i for i in range(len(plan.points)) if i not in done)
+    return SweepResult(store.out_dir, plan.spec_hash, points, tuple(sorted(computed)), missing)
+
+
+def _progress(total: int, name: str, quiet: bool):
+    if quiet:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=name, unit="point")
+
+
+def _print_lines(lines: Iterable[str]) -> None:
+    for line in lines:
+        print(line)
+
+
+def run_sweep_cli(
+    path: str | Path,
+    *,
+    executor: str | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    out: Path | None = None,
+    quiet: bool = False,
+) -> int:
+    """``ilc-cosim sweep SWEEP.toml``: run a sweep and print where its results are.
+
+    Returns
+    -------
+    int
+        0 when every point has a result and none failed (diverged points are results);
+        1 when points failed or are missing; 2 for bad input (with a reason on stderr).
+    """
+    try:
+        spec = load_sweep(path)
+        out_dir = Path(out) if out is not None else Path("sweeps") / spec.name
+        result = run_sweep(spec, out_dir=out_dir, executor=executor or "local",
+                           workers=workers, scheduler=scheduler, quiet=quiet)
+    except IlcError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    n = len(result.points) + len(result.missing)
+    _print_lines([
+        f"sweep written to {result.out_dir} ({len(result.computed)} of {n} points computed "
+        f"now)",
+        f"  ok {result.count('ok')}, diverged {result.count('diverged')}, "
+        f"failed {result.count('failed')}, missing {len(result.missing)}",
+        f"  table: {result.out_dir / 'summary.csv'}",
+    ])
+    for p in result.points:
+        if p["status"] == "failed":
+            print(f"  point {p['index']} failed: {p['reason']}", file=sys.stderr)
+    return 1 if result.missing or result.count("failed") else 0
