@@ -33,6 +33,7 @@ __all__ = [
 PAPER_TOML = "paper.toml"
 _MAX_ITERATIONS = 100_000
 _MAX_SAMPLES = 10_000_000
+_MAX_NAMES = 1000
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,13 @@ class PlantConfig:
     start_variables : tuple of str
         With ``align_start`` on a third-party FMU: the start-value variables of
         ``outputs`` followed by those of ``velocities``.
+    isolated : bool
+        Run the FMU in a worker process (:class:`~ilc_cosim.fmu.isolated.IsolatedFmuPlant`):
+        a crash or a hang of the FMU ends that law's run with a reason instead of
+        killing the master. FMU backends only.
+    timeout : float
+        With ``isolated``: seconds a trial (or the FMU's loading) may take before the
+        worker is killed and the trial fails.
     """
 
     model: str | None = "robot3r"
@@ -84,6 +92,8 @@ class PlantConfig:
     start: Mapping[str, float] = field(default_factory=dict)
     align_start: bool = False
     start_variables: tuple[str, ...] = ()
+    isolated: bool = False
+    timeout: float = 60.0
 
     def __post_init__(self) -> None:
         if (self.model is None) == (self.fmu is None):
@@ -108,6 +118,18 @@ class PlantConfig:
                 f"plant.velocities: expected {len(self.outputs)} names (one per output) "
                 f"or none, got {len(self.velocities)}"
             )
+        if not isinstance(self.isolated, bool):
+            raise ConfigError(f"plant.isolated: expected true or false, got {self.isolated!r}")
+        if self.isolated and self.backend != "fmu":
+            raise ConfigError("plant.isolated: only an FMU plant (backend = 'fmu') can be isolated")
+        if (isinstance(self.timeout, bool) or not isinstance(self.timeout, (int, float))
+                or not (math.isfinite(self.timeout) and self.timeout > 0)):
+            raise ConfigError(f"plant.timeout: expected a number of seconds > 0, "
+                              f"got {self.timeout!r}")
+        for key in ("inputs", "outputs", "velocities", "monitor", "start_variables"):
+            if len(getattr(self, key)) > _MAX_NAMES:
+                raise ConfigError(f"plant.{key}: expected at most {_MAX_NAMES} names, "
+                                  f"got {len(getattr(self, key))}")
         names = list(self.outputs) + list(self.velocities) + list(self.monitor)
         dup = {n for n in names if names.count(n) > 1}
         if dup:
@@ -241,6 +263,8 @@ def _names(table: Mapping[str, Any], key: str, where: str, default: tuple) -> tu
     v = table[key]
     if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
         raise ConfigError(f"{where}.{key}: expected a list of strings, got {v!r}")
+    if len(v) > _MAX_NAMES:
+        raise ConfigError(f"{where}.{key}: expected at most {_MAX_NAMES} names, got {len(v)}")
     return tuple(v)
 
 
@@ -333,6 +357,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
     plant_keys = {
         "model", "fmu", "backend", "fmi_version", "n_substeps", "inputs", "outputs",
         "velocities", "monitor", "parameters", "start", "align_start", "start_variables",
+        "isolated", "timeout",
     }
     _check_keys(p, plant_keys, w)
     d = PlantConfig()
@@ -354,6 +379,8 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
             start=_numbers(p.get("start", {}), f"{w}.start"),
             align_start=_value(p, "align_start", bool, w, False),
             start_variables=_names(p, "start_variables", w, ()),
+            isolated=_value(p, "isolated", bool, w, False),
+            timeout=_value(p, "timeout", float, w, d.timeout),
         )
         t = data.get("trial", {})
         _check_keys(t, {"duration", "step"}, f"{source}: trial")

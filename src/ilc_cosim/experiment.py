@@ -219,7 +219,7 @@ def _progress(total: int, name: str, quiet: bool):
 def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int) -> Verdict | None:
     m = metrics[-1]
     if m.nonfinite is not None:
-        return Verdict("diverged", m.nonfinite, k)
+        return Verdict("diverged", f"trial {k}: {m.nonfinite}", k)
     if m.failure is not None:
         return Verdict("diverged", f"trial {k}: {m.failure}", k)
     first = metrics[0].max_tracked_error

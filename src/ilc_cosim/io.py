@@ -11,13 +11,15 @@ A run directory holds:
   versions, plant identity (FMU checksum), warnings and the date.
 
 The whole directory is first written next to its destination and then renamed into
-place, so a crash never leaves a torn run; an existing run is only replaced with
-``overwrite=True``.
+place (an existing run, replaced only with ``overwrite=True``, is swapped atomically with
+``renameat2(RENAME_EXCHANGE)`` where Linux offers it), so a crash never leaves a torn
+run. Staging directories of writers that were killed are removed by the next save.
 """
 
 from __future__ import annotations
 
 import csv
+import ctypes
 import dataclasses
 import io
 import json
@@ -138,11 +140,15 @@ def save_run(result: ExperimentResult, directory: str | Path, *, overwrite: bool
             f"{target}: already holds a run; choose another --out or pass --overwrite"
         )
     target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.partial-"))
+    _remove_stale_staging(target)
+    staging = Path(tempfile.mkdtemp(dir=target.parent,
+                                    prefix=f".{target.name}.partial-{os.getpid()}-"))
     try:
         os.chmod(staging, dir_mode())
         _write_contents(result, staging)
-        if target.exists():
+        if target.exists() and _exchange(staging, target):
+            shutil.rmtree(staging, ignore_errors=True)  # now holds the previous run
+        elif target.exists():  # no atomic exchange: a short window without the run
             old = target.with_name(f".{target.name}.old-{os.getpid()}")
             os.replace(target, old)
             os.replace(staging, target)
@@ -153,6 +159,31 @@ def save_run(result: ExperimentResult, directory: str | Path, *, overwrite: bool
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return target
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap the directories ``a`` and ``b`` atomically (Linux ``renameat2``); False if
+    the system cannot."""
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    return fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0
+
+
+def _remove_stale_staging(target: Path) -> None:
+    """Delete staging directories of ``target`` left by writer processes that died."""
+    for path in target.parent.glob(f".{target.name}.partial-*-*"):
+        pid = path.name[len(f".{target.name}.partial-"):].split("-", 1)[0]
+        if not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(path, ignore_errors=True)
+        except OSError:
+            pass
 
 
 def _write_contents(result: ExperimentResult, out: Path) -> None:

@@ -49,7 +49,11 @@ def start_values(
 def open_plant(
     cfg: PlantConfig, *, r0: np.ndarray | None = None, rd0: np.ndarray | None = None
 ) -> Iterator[PlantHandle]:
-    """Open the plant of ``cfg`` with its outputs in ``cfg.output_order``; close it after."""
+    """Open the plant of ``cfg`` with its outputs in ``cfg.output_order``; close it after.
+
+    With ``cfg.isolated`` the FMU runs in a worker process
+    (:class:`~ilc_cosim.fmu.isolated.IsolatedFmuPlant`, ``cfg.timeout`` s per trial).
+    """
     from ilc_cosim.model import load_builtin_model
 
     start = start_values(cfg, r0, rd0)
@@ -82,15 +86,21 @@ def open_plant(
             start = {f"{k}_0": v for k, v in start.items()}
         else:
             path = cfg.fmu
-        plant = FmuPlant(
-            path, inputs=cfg.inputs, outputs=cfg.output_order, velocity_of=velocity_of,
-            parameters=cfg.parameters, start_values=start,
-        )
+        kwargs = dict(inputs=cfg.inputs, outputs=cfg.output_order, velocity_of=velocity_of,
+                      parameters=cfg.parameters, start_values=start)
+        if cfg.isolated:
+            from ilc_cosim.fmu.isolated import IsolatedFmuPlant
+
+            plant = IsolatedFmuPlant(path, timeout=cfg.timeout, **kwargs)
+        else:
+            plant = FmuPlant(path, **kwargs)
         info = {
             "kind": "fmu", "model": plant.model_name, "fmu": str(path),
             "fmi_version": plant.fmi_version, "sha256": plant.checksum,
             "n_substeps": cfg.n_substeps if cfg.fmu is None else None,
         }
+        if cfg.isolated:
+            info.update(isolated=True, timeout=cfg.timeout)
     try:
         yield PlantHandle(plant, info)
     finally:

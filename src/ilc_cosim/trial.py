@@ -9,16 +9,21 @@ array of a trial has ``N + 1`` rows.
 from __future__ import annotations
 
 import sys
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from ilc_cosim.compiled import RowEvaluator
-from ilc_cosim.exceptions import BuildError, FmuError
+from ilc_cosim.exceptions import BuildError, FmuError, IlcWarning
 from ilc_cosim.learning.law import LearningLaw
 from ilc_cosim.plant import Plant
 
-__all__ = ["TrialResult", "TrialRunner"]
+__all__ = ["TrialResult", "TrialRunner", "InputLimitWarning"]
+
+
+class InputLimitWarning(IlcWarning):
+    """The law asked for an input beyond the plant's declared limits; it was clipped."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,20 @@ class TrialRunner:
     native : bool
         Allow the compiled C trial loop (default); ``False`` keeps the Python loop (the
         reference implementation) even for an FMU.
+    buffers : dict of ndarray or None
+        Preallocated signal buffers (``y, u, u_ff, e, de, kp, kd``), e.g. shared memory.
+
+    Notes
+    -----
+    A plant that offers ``trial_session()`` (an
+    :class:`~ilc_cosim.fmu.isolated.IsolatedFmuPlant`) runs each whole trial in its
+    worker process, over buffers shared with this runner.
+
+    **Input limits.** A plant may declare ``input_limits = (lo, hi)`` (an FMU: the
+    ``min``/``max`` of its input variables). When any is finite, trials run the Python
+    loop, an input beyond the limits is clipped before it is applied, the clipped input
+    is what is recorded (and learned from), and an :class:`InputLimitWarning` names the
+    law, the trial, the input and how often (once per law).
     """
 
     def __init__(
@@ -93,6 +112,7 @@ class TrialRunner:
         has_velocity: bool,
         compiled: bool = True,
         native: bool = True,
+        buffers: dict[str, np.ndarray] | None = None,
     ) -> None:
         self.plant = plant
         self.law = law
@@ -103,7 +123,15 @@ class TrialRunner:
         n_samples, n = self.r.shape
         self.n = n
         ny = len(plant.output_names)
-        self._buffers = {
+        self._limits = _finite_limits(getattr(plant, "input_limits", None), n)
+        self._clip_warned = False
+        self._remote = None
+        if hasattr(plant, "trial_session"):
+            self._remote = plant.trial_session(law, self.r, self.rd, self.dt,
+                                               has_velocity=has_velocity, compiled=compiled,
+                                               native=native)
+            buffers = self._remote.buffers
+        self._buffers = buffers if buffers is not None else {
             "y": np.empty((n_samples, ny)),
             "u": np.empty((n_samples, n)),
             "u_ff": np.empty((n_samples, n)),
@@ -112,10 +140,14 @@ class TrialRunner:
             "kp": np.empty((n_samples, n)),
             "kd": np.empty((n_samples, n)),
         }
+        self._native = None
+        self._law_step = None
+        if self._remote is not None:
+            return
         b = self._buffers
         step_fn = law.step_function(n)
-        self._native = None
-        if compiled and native and hasattr(plant, "native_interface"):
+        if (compiled and native and hasattr(plant, "native_interface")
+                and self._limits is None):
             from ilc_cosim.native_loop import CompiledTrialLoop
 
             try:
@@ -130,26 +162,45 @@ class TrialRunner:
 
     @property
     def native(self) -> bool:
-        """Whether trials run in the compiled C loop."""
+        """Whether trials run in the compiled C loop (in the worker, for a remote plant)."""
+        if self._remote is not None:
+            return bool(self._remote.native)
         return self._native is not None
 
     def run(self, u_ff: np.ndarray, iteration: int) -> TrialResult:
         """Reset the plant and run one trial from the stored input ``u_ff``."""
         b = self._buffers
         b["u_ff"][:] = u_ff
-        for arr in b.values():
-            if arr is not b["u_ff"]:
-                arr.fill(np.nan)
-        self.plant.reset()
-        if self._native is not None:
-            failure = self._run_native()
+        if self._remote is not None:
+            self._fill_nan()
+            failure = self._remote.run(iteration)
         else:
-            failure = self._run_python()
+            failure = self.run_in_place(iteration)
         return TrialResult(
             iteration=iteration,
             failure=failure,
             **{name: arr.copy() for name, arr in b.items()},
         )
+
+    def _fill_nan(self) -> None:
+        b = self._buffers
+        for arr in b.values():
+            if arr is not b["u_ff"]:
+                arr.fill(np.nan)
+
+    def run_in_place(self, iteration: int = 0) -> str | None:
+        """Reset the plant and run one trial from ``buffers["u_ff"]`` into the buffers.
+
+        Returns
+        -------
+        str or None
+            The FMU failure that ended the trial early, or None.
+        """
+        self._fill_nan()
+        self.plant.reset()
+        if self._native is not None:
+            return self._run_native()
+        return self._run_python(iteration)
 
     def _run_native(self) -> str | None:
         plant = self.plant
@@ -174,8 +225,9 @@ class TrialRunner:
             )
         return self._rows
 
-    def _run_python(self) -> str | None:
+    def _run_python(self, iteration: int) -> str | None:
         y, y_pos, y_vel, r, rd, e, de, u = self._row_views()
+        limits, clipped = self._limits, 0
         plant, law_step, dt = self.plant, self._law_step, self.dt
         last = len(y) - 1
         subtract, divide = np.subtract, np.divide
@@ -192,11 +244,33 @@ class TrialRunner:
                     subtract(e[k], e[k - 1], out=de[k])
                     divide(de[k], dt, out=de[k])
                 law_step(k)
+                if limits is not None:
+                    clipped += _clip(u[k], limits)
                 if k < last:
                     plant.step(u[k], dt)
         except FmuError as exc:  # an FMU failure ends the trial, not the run
             return str(exc)
+        finally:
+            if clipped:
+                self._warn_clipped(iteration, clipped)
         return None
+
+    def _warn_clipped(self, iteration: int, count: int) -> None:
+        if self._clip_warned:
+            return
+        self._clip_warned = True
+        lo, hi, *_ = self._limits
+        u = self._buffers["u"]
+        names = getattr(self.plant, "input_names", ())
+        at = [f"{names[j] if j < len(names) else j} in [{lo[j]:g}, {hi[j]:g}]"
+              for j in range(self.n) if np.any(u[:, j] <= lo[j]) or np.any(u[:, j] >= hi[j])]
+        warnings.warn(
+            f"law {self.law.name!r}, trial {iteration}: the input exceeded the plant's limits "
+            f"at {count} samples and was clipped ({', '.join(at)}); the clipped input is "
+            "applied, recorded and learned from (warned once per law)",
+            InputLimitWarning, stacklevel=4,
+        )
+
 
     def next_input(self, trial: TrialResult) -> np.ndarray:
         """The stored input for the next trial (the law's between-trial update)."""
@@ -205,3 +279,27 @@ class TrialRunner:
         return self.law.update(
             trial.u, trial.e, trial.de, self.dt, getattr(self, "_increment", None)
         )
+
+
+
+def _finite_limits(limits: tuple | None, n: int) -> tuple | None:
+    """``(lo, hi, below, above)`` work arrays when a limit is finite, else None."""
+    if limits is None:
+        return None
+    lo = np.asarray(limits[0], dtype=float).reshape(-1)
+    hi = np.asarray(limits[1], dtype=float).reshape(-1)
+    if lo.shape != (n,) or hi.shape != (n,) or not (np.isfinite(lo).any()
+                                                     or np.isfinite(hi).any()):
+        return None
+    return lo, hi, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+
+
+def _clip(uk: np.ndarray, limits: tuple) -> int:
+    """Clip ``uk`` into the limits in place; 1 if anything was clipped (no allocation)."""
+    lo, hi, below, above = limits
+    np.less(uk, lo, out=below)
+    np.greater(uk, hi, out=above)
+    if below.any() or above.any():
+        np.clip(uk, lo, hi, out=uk)
+        return 1
+    return 0

@@ -12,17 +12,21 @@ import ctypes
 import difflib
 import hashlib
 import shutil
-import zipfile
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-from xml.etree import ElementTree
 
 import numpy as np
 
 from ilc_cosim.exceptions import FmuError
+from ilc_cosim.fmu.archive import (
+    ArchiveLimits,
+    check_model_description,
+    read_model_description_xml,
+    safe_extract,
+)
 
 __all__ = ["FmuPlant", "FmuState", "NativeInterface"]
 
@@ -34,6 +38,13 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 def _status_name(status: int) -> str:
     return _STATUS[status] if 0 <= status < len(_STATUS) else f"illegal status {status}"
+
+
+def _bound(value: Any, default: float) -> float:
+    try:
+        return float(value) if value is not None else default
+    except (TypeError, ValueError):
+        return default
 
 
 class FmuState:
@@ -53,27 +64,20 @@ class FmuState:
         self.owner = owner
 
 
-def _read_model_description(path: Path) -> tuple[Any, dict[str, str]]:
+def _read_model_description(
+    path: Path, limits: ArchiveLimits | None = None
+) -> tuple[Any, dict[str, str]]:
     """fmpy's model description of ``path`` and the attributes of its ``<CoSimulation>``.
 
     The attributes are read from the XML because fmpy drops some FMI 3.0 capability flags
-    (``providesDirectionalDerivatives``).
+    (``providesDirectionalDerivatives``). The archive and the XML are checked against
+    ``limits`` first (:mod:`ilc_cosim.fmu.archive`).
     """
     import fmpy
 
-    if not path.is_file():
-        raise FmuError(f"{path}: no such FMU file")
-    if not zipfile.is_zipfile(path):
-        raise FmuError(f"{path}: not an FMU (not a zip archive)")
-    with zipfile.ZipFile(path) as zf:
-        if "modelDescription.xml" not in zf.namelist():
-            raise FmuError(f"{path}: not an FMU (the archive has no modelDescription.xml)")
-        xml = zf.read("modelDescription.xml")
-    try:
-        root = ElementTree.fromstring(xml)
-        version = root.get("fmiVersion", "")
-    except ElementTree.ParseError as exc:
-        raise FmuError(f"{path}: modelDescription.xml is not well-formed XML: {exc}") from exc
+    xml = read_model_description_xml(path, limits)
+    root = check_model_description(xml, path, limits)
+    version = root.get("fmiVersion", "")
     if not (version == "2.0" or version.startswith("3.")):
         raise FmuError(
             f"{path}: FMI {version or '(no fmiVersion)'} FMUs are not supported; "
@@ -135,6 +139,15 @@ class FmuPlant:
         Start values set by name before initialisation, e.g. ``{"q1_0": 0.3}``.
     instance_name : str
         FMI instance name.
+    limits : ArchiveLimits or None
+        Limits the archive must respect before anything is extracted (default: the
+        constants of :mod:`ilc_cosim.fmu.archive`).
+
+    Attributes
+    ----------
+    input_limits : (ndarray, ndarray)
+        ``min`` and ``max`` of each input from the model description (-inf / inf where
+        none is declared).
 
     Raises
     ------
@@ -153,13 +166,15 @@ class FmuPlant:
         parameters: Mapping[str, float] | None = None,
         start_values: Mapping[str, float] | None = None,
         instance_name: str = "ilc",
+        limits: ArchiveLimits | None = None,
     ) -> None:
         self.path = Path(path)
+        self._limits = limits
         self._fmu: Any = None
         self._unzip_dir: Path | None = None
         self._states: list[FmuState] = []
         self._closed = False
-        md, self._cs_attrs = _read_model_description(self.path)
+        md, self._cs_attrs = _read_model_description(self.path, limits)
         self.model_description = md
         self.fmi_version = 2 if md.fmiVersion == "2.0" else 3
         self.model_name: str = md.modelName
@@ -171,6 +186,8 @@ class FmuPlant:
             if v.causality != "input":
                 raise FmuError(f"{self.path}: variable {v.name!r} is not an input "
                                f"(causality {v.causality!r})")
+        self.input_limits = (np.array([_bound(v.min, -np.inf) for v in in_vars]),
+                             np.array([_bound(v.max, np.inf) for v in in_vars]))
         out_vars = [self._variable(n, "output", real=True) for n in self.output_names]
         self.velocity_of = dict(velocity_of or {})
         for pos, vel in self.velocity_of.items():
@@ -225,10 +242,8 @@ class FmuPlant:
         return var
 
     def _load(self, instance_name: str) -> None:
-        import fmpy
-
         md = self.model_description
-        self._unzip_dir = Path(fmpy.extract(str(self.path)))
+        self._unzip_dir = safe_extract(self.path, self._limits)
         kwargs = dict(guid=md.guid, unzipDirectory=str(self._unzip_dir),
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
         try:

@@ -1,0 +1,85 @@
+"""Fixtures for the reliability tests: the misbehaving FMU, built with the C compiler."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import pytest
+
+FMUS = Path(__file__).parent / "fmus"
+
+# Failure modes of the Misbehave FMU (its integer parameter ``mode``).
+MODES = {"none": 0, "error": 1, "nan": 2, "hang": 3, "segfault": 4}
+
+
+def zip_fmu(files: dict[str, Path | bytes], out: Path) -> Path:
+    """Write an FMU archive ``out`` from ``{member name: file or bytes}``."""
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, content in files.items():
+            if isinstance(content, Path):
+                zf.write(content, name)
+            else:
+                zf.writestr(name, content)
+    return out
+
+
+@pytest.fixture(scope="session")
+def misbehave_parts(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
+    """The compiled shared library, its archive member name and the model description."""
+    import fmpy
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    root = tmp_path_factory.mktemp("misbehave")
+    lib = root / "Misbehave.so"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run(
+        [cc, "-O1", "-fPIC", "-shared", f"-I{headers}", str(FMUS / "misbehave.c"),
+         "-o", str(lib)],
+        check=True, capture_output=True,
+    )
+    return {
+        "lib": lib,
+        "binary": f"binaries/{fmpy.platform}/Misbehave.so",
+        "md": (FMUS / "modelDescription.xml").read_text(),
+        "root": root,
+    }
+
+
+@pytest.fixture(scope="session")
+def misbehave_fmu(misbehave_parts) -> Path:
+    """The Misbehave FMU (no input limits declared)."""
+    p = misbehave_parts
+    return zip_fmu({"modelDescription.xml": p["md"].encode(), p["binary"]: p["lib"]},
+                   p["root"] / "Misbehave.fmu")
+
+
+@pytest.fixture(scope="session")
+def limited_fmu(misbehave_parts) -> Path:
+    """The Misbehave FMU whose input ``u`` declares min = -0.5, max = 0.5."""
+    p = misbehave_parts
+    md = p["md"].replace('<Real start="0"/>', '<Real start="0" min="-0.5" max="0.5"/>', 1)
+    return zip_fmu({"modelDescription.xml": md.encode(), p["binary"]: p["lib"]},
+                   p["root"] / "Limited.fmu")
+
+
+def misbehave_experiment(fmu: Path, mode: str = "none", *, fail_at: float = 0.05,
+                         fail_trial: int = 1, iterations: int = 4, isolated: bool = False,
+                         timeout: float = 60.0, laws: int = 1) -> dict:
+    """An experiment dict (for ``parse_experiment``) on the Misbehave FMU."""
+    return {
+        "name": "misbehave",
+        "iterations": iterations,
+        "plant": {
+            "fmu": str(fmu), "inputs": ["u"], "outputs": ["y"], "velocities": ["v"],
+            "monitor": [], "isolated": isolated, "timeout": timeout,
+            "parameters": {"mode": MODES[mode], "fail_at": fail_at, "fail_trial": fail_trial},
+        },
+        "trial": {"duration": 0.1, "step": 0.001},
+        "reference": {"signals": {"y": "0.1*(1 - cos(10*pi*t))"}},
+        "laws": [{"name": f"pd{i}", "type": "pd", "kp": 5.0, "kd": 2.0} for i in range(laws)],
+    }
