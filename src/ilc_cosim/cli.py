@@ -11,25 +11,28 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ilc_cosim.exceptions import IlcError
+from ilc_cosim.exceptions import ConfigError, IlcError
 
 __all__ = ["main"]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from ilc_cosim.config import load_experiment, paper_experiment
     from ilc_cosim.experiment import run_experiment
     from ilc_cosim.io import load_run, save_run
 
-    cfg = load_experiment(args.experiment) if args.experiment else paper_experiment()
+    cfg = _experiment(args.experiment)
     if args.iterations is not None:
         import dataclasses
 
         cfg = dataclasses.replace(cfg, iterations=args.iterations)
-    result = run_experiment(cfg, quiet=args.quiet)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
+    if out.exists() and any(out.iterdir()) and not args.overwrite:
+        raise ConfigError(f"{out}: already holds a run; choose another --out or pass --overwrite")
+    result = run_experiment(cfg, quiet=args.quiet)
     save_run(result, out, overwrite=args.overwrite)
     print(f"run written to {out}")
+    if not args.no_analysis and cfg.plant.fmu is None:
+        _analyze_into(cfg, out)
     for lr in result.laws:
         m = lr.metrics[-1]
         errs = ", ".join(f"{k} {v:.3e}" for k, v in m.max_abs_error.items())
@@ -45,6 +48,34 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not result.ok:
         bad = next(lr for lr in result.laws if not lr.verdict.ok)
         print(f"error: law {bad.law.name!r} diverged: {bad.verdict.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _experiment(path: str | None):
+    from ilc_cosim.config import load_experiment, paper_experiment
+
+    return load_experiment(path) if path else paper_experiment()
+
+
+def _analyze_into(cfg, out: Path) -> list:
+    from ilc_cosim.analysis import analyze_experiment, format_table, write_analysis
+
+    reports = analyze_experiment(cfg)
+    path = write_analysis(reports, out)
+    print(format_table(reports))
+    print(f"analysis written to {path}")
+    return reports
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    cfg = _experiment(args.experiment)
+    out = Path(args.out) if args.out else Path("runs") / cfg.name
+    out.mkdir(parents=True, exist_ok=True)
+    reports = _analyze_into(cfg, out)
+    if args.strict and not all(r.converges for r in reports):
+        bad = [r.law for r in reports if not r.converges]
+        print(f"error: convergence not guaranteed for {', '.join(bad)}", file=sys.stderr)
         return 1
     return 0
 
@@ -115,10 +146,19 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="run directory (default: runs/<name>)")
     run.add_argument("--report-dir", help="report directory (default: reports/<name>)")
     run.add_argument("--no-report", action="store_true", help="skip report generation")
+    run.add_argument("--no-analysis", action="store_true",
+                     help="skip the convergence analysis (built-in models only)")
     run.add_argument("--iterations", type=int, help="override the number of iterations")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_cmd_run)
+
+    analyze = sub.add_parser("analyze", help="convergence analysis of an experiment's laws")
+    analyze.add_argument("experiment", nargs="?", help="experiment TOML file (default: paper)")
+    analyze.add_argument("--out", help="run directory for analysis.json (default: runs/<name>)")
+    analyze.add_argument("--strict", action="store_true",
+                         help="exit 1 unless every law is guaranteed to converge")
+    analyze.set_defaults(func=_cmd_analyze)
 
     build = sub.add_parser("build-fmu", help="generate and compile the built-in model's FMU")
     build.add_argument("--model", default="robot3r")

@@ -224,6 +224,16 @@ class RunData:
         with np.load(self.path / "signals.npz") as data:
             return {k: data[k] for k in data.files}
 
+    def analysis(self) -> dict | None:
+        """The content of ``analysis.json`` (written by ``ilc-cosim analyze``), or None."""
+        path = self.path / "analysis.json"
+        if not path.is_file():
+            return None
+        try:
+            return json.loads(path.read_text())
+        except ValueError as exc:
+            raise ConfigError(f"{path}: malformed analysis file: {exc}") from None
+
     @property
     def law_names(self) -> list[str]:
         """Names of the laws, in run order."""

@@ -145,3 +145,21 @@ def test_cli_init_writes_a_loadable_template(tmp_path: Path) -> None:
     assert main(["init", str(path)]) == 0
     assert load_experiment(path).name == "paper"
     assert main(["init", str(path)]) == 2
+
+
+def test_cli_analyze_writes_analysis_json_with_the_required_fields(tmp_path: Path,
+                                                                   capsys) -> None:
+    exp = tmp_path / "short.toml"
+    exp.write_text(paper_toml_text().replace("duration = 10.0", "duration = 0.5"))
+    assert main(["analyze", str(exp), "--out", str(tmp_path / "run")]) == 0
+    data = json.loads((tmp_path / "run" / "analysis.json").read_text())
+    for law in ("pd", "self_learning"):
+        entry = data["laws"][law]
+        for key in ("spectral_radius", "norm_bound", "converges", "monotonic",
+                    "predicted_contraction"):
+            assert key in entry
+        # current-trial mode: every diagonal block of the trial-to-trial operator is I
+        assert entry["spectral_radius"] == pytest.approx(1.0, abs=1e-12)
+        assert entry["converges"] is False
+    assert "self_learning" in capsys.readouterr().out
+    assert main(["analyze", str(exp), "--out", str(tmp_path / "run"), "--strict"]) == 1

@@ -77,7 +77,7 @@ def test_killed_run_leaves_absent_or_complete_dir(small_toml, tmp_path) -> None:
 
 def test_second_run_into_the_same_directory_refuses(small_toml, tmp_path, capsys) -> None:
     out = tmp_path / "run"
-    argv = ["run", str(small_toml), "--out", str(out), "--no-report", "--quiet"]
+    argv = ["run", str(small_toml), "--out", str(out), "--no-report", "--no-analysis", "--quiet"]
     assert main(argv) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     capsys.readouterr()
@@ -91,7 +91,7 @@ def test_overwrite_swaps_atomically(small_toml, tmp_path, monkeypatch) -> None:
     import ilc_cosim.io as io
 
     out = tmp_path / "run"
-    argv = ["run", str(small_toml), "--out", str(out), "--no-report", "--quiet"]
+    argv = ["run", str(small_toml), "--out", str(out), "--no-report", "--no-analysis", "--quiet"]
     assert main(argv) == 0
     calls = []
     real = io._exchange

@@ -7,6 +7,7 @@ import warnings
 from html.parser import HTMLParser
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ilc_cosim.config import paper_experiment
@@ -53,13 +54,35 @@ def test_paper_experiment_matches_the_committed_baseline(paper_run: Path) -> Non
     assert result.n_checked == 2 * 30 * 5 * 2  # laws x iterations x signals x columns
 
 
+def test_report_includes_the_convergence_analysis(paper_run: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from ilc_cosim.analysis import ConvergenceReport, write_analysis
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(paper_run, run_dir)
+    report = ConvergenceReport(
+        law="pd", mode="current", spectral_radius=1.0, norm_bound=1.53211, converges=False,
+        monotonic=False, predicted_contraction=1.53211, asymptotic_rate=1.29,
+        linearisation="test", assumptions=("test",), worst_case=None,
+        curves={"t": np.array([0.0, 1.0]), "block_radii": np.array([1.0, 1.0])},
+    )
+    write_analysis([report], run_dir)
+    html_path, pdf_path = write_report(load_run(run_dir), tmp_path / "rep")
+    parser = _Collector()
+    parser.feed(html_path.read_text())
+    assert "fig-analysis_pd" in parser.figures
+    text = " ".join(parser.text)
+    assert "Convergence analysis" in text and "1.532" in text
+
+
 def test_html_is_self_contained_and_holds_every_figure(paper_run: Path, tmp_path: Path) -> None:
     html_path, pdf_path = write_report(load_run(paper_run), tmp_path, formats=("html", "pdf"))
     parser = _Collector()
     parser.feed(html_path.read_text())
     assert parser.resources, "no figures embedded"
     assert all(r.startswith("data:image/png;base64,") for r in parser.resources)
-    assert sorted(parser.figures) == sorted(f"fig-{k}" for k in FIGURE_TITLES)
+    assert sorted(parser.figures) == sorted(f"fig-{k}" for k in FIGURE_TITLES)  # no analysis
     text = " ".join(parser.text)
     run = load_run(paper_run)
     for law in ("pd", "self_learning"):

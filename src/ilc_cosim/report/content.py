@@ -80,13 +80,19 @@ def report_content(run: RunData) -> ReportContent:
     verdicts = [[law["name"], law["verdict"]["status"], law["verdict"]["reason"]]
                 for law in info["laws"]]
     tables.append(("Verdicts", ["law", "status", "reason"], verdicts))
-    analysis = info.get("analysis")
+    analysis = run.analysis()
     if analysis:
-        rows = [[a["law"], _fmt(a["spectral_radius"]), _fmt(a["norm_bound"]),
-                 str(a["converges"]), str(a["monotonic"]), _fmt(a["predicted_contraction"])]
-                for a in analysis]
-        tables.append(("Convergence analysis", ["law", "spectral radius", "norm bound",
-                                                "converges", "monotonic", "contraction"], rows))
+        rows = []
+        for a in analysis["laws"].values():
+            wc = a.get("worst_case") or {}
+            rows.append([a["law"], a["mode"], _fmt(a["spectral_radius"]), _fmt(a["norm_bound"]),
+                         "yes" if a["converges"] else "no", "yes" if a["monotonic"] else "no",
+                         _fmt(a["predicted_contraction"]), _fmt(a.get("asymptotic_rate")),
+                         str(wc.get("worst_corner", "-"))])
+        tables.append((
+            "Convergence analysis (linearised along the reference; see analysis.json)",
+            ["law", "mode", "spectral radius", "norm bound", "converges", "monotonic",
+             "contraction / trial", "asymptotic rate", "worst gain corner"], rows))
     return ReportContent(
         title=f"ilc-cosim report: {info['name']}",
         summary=summary,

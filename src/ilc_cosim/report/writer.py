@@ -7,7 +7,7 @@ import html
 from collections.abc import Sequence
 from pathlib import Path
 
-from ilc_cosim.atomic import atomic_path, atomic_write_text
+from ilc_cosim.atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.io import RunData
 from ilc_cosim.report.content import ReportContent, report_content
@@ -19,6 +19,14 @@ _CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#22
 table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;
 padding:3px 8px;font-size:13px;text-align:left}th{background:#eee}img{max-width:100%}
 .warn{background:#fff4d6;border-left:4px solid #e0a800;padding:4px 8px;font-size:13px}"""
+
+
+def figure_title(key: str) -> str:
+    """Caption of the figure ``key`` (analysis figures are named ``analysis_<law>``)."""
+    if key.startswith("analysis_"):
+        return (f"Convergence analysis of law {key[len('analysis_'):]}: diagonal-block radii "
+                "over time and current-trial sensitivity over frequency")
+    return FIGURE_TITLES.get(key, key)
 
 
 def render_html(content: ReportContent, figures: dict[str, Path]) -> str:
@@ -39,7 +47,7 @@ def render_html(content: ReportContent, figures: dict[str, Path]) -> str:
     parts.append("<h2>Figures</h2>")
     for key, path in figures.items():
         data = base64.b64encode(path.read_bytes()).decode("ascii")
-        title = html.escape(FIGURE_TITLES.get(key, key))
+        title = html.escape(figure_title(key))
         parts.append(f"<figure id='fig-{key}'><img alt='{title}' "
                      f"src='data:image/png;base64,{data}'><figcaption>{title}</figcaption>"
                      "</figure>")
@@ -81,7 +89,7 @@ def render_pdf(content: ReportContent, figures: dict[str, Path], path: Path) -> 
             ax = fig.add_axes([0.02, 0.02, 0.96, 0.9])
             ax.imshow(mpimg.imread(png))
             ax.axis("off")
-            fig.suptitle(FIGURE_TITLES.get(key, key), fontsize=11)
+            fig.suptitle(figure_title(key), fontsize=11)
             pdf.savefig(fig)
             plt.close(fig)
 
@@ -102,6 +110,11 @@ def write_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures = paper_figures(run, out)
+    for png in sorted(run.path.glob("analysis_*.png")):
+        copy = out / png.name
+        if copy.resolve() != png.resolve():
+            atomic_write_bytes(copy, png.read_bytes())
+        figures[png.stem] = copy
     content = report_content(run)
     written = []
     if "html" in formats:

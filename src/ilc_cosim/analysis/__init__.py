@@ -1,0 +1,71 @@
+"""Convergence analysis of PD-type ILC laws: linearisation, lifted operators, verdicts.
+
+``analyze_experiment(config)`` linearises the built-in plant along the reference and
+returns one :class:`ConvergenceReport` per law; ``write_analysis`` stores them.
+"""
+
+from ilc_cosim.analysis.conditions import (
+    ConvergenceReport,
+    LinearisedExperiment,
+    WorstCase,
+    analyze_experiment,
+    analyze_law,
+    linearise_experiment,
+    operator_for,
+)
+from ilc_cosim.analysis.frequency import (
+    SensitivityResponse,
+    double_integrator_bound,
+    frozen_symbol_rate,
+    sensitivity_response,
+    sensitivity_system,
+)
+from ilc_cosim.analysis.lifted import (
+    LTVSystem,
+    largest_singular_value,
+    lifted_dense,
+    lifted_plant,
+    power_iteration,
+)
+from ilc_cosim.analysis.linearise import (
+    LinearisedTrajectory,
+    linearise_along,
+    lti_continuous,
+    lti_discrete,
+    lti_rk4,
+    reference_states,
+    simulate_inputs,
+)
+from ilc_cosim.analysis.operators import IlcOperator, gain_matrices
+from ilc_cosim.analysis.writer import format_table, write_analysis
+
+__all__ = [
+    "ConvergenceReport",
+    "WorstCase",
+    "LinearisedExperiment",
+    "analyze_experiment",
+    "analyze_law",
+    "linearise_experiment",
+    "operator_for",
+    "SensitivityResponse",
+    "double_integrator_bound",
+    "frozen_symbol_rate",
+    "sensitivity_response",
+    "sensitivity_system",
+    "LTVSystem",
+    "largest_singular_value",
+    "lifted_dense",
+    "lifted_plant",
+    "power_iteration",
+    "LinearisedTrajectory",
+    "linearise_along",
+    "lti_continuous",
+    "lti_discrete",
+    "lti_rk4",
+    "reference_states",
+    "simulate_inputs",
+    "IlcOperator",
+    "gain_matrices",
+    "format_table",
+    "write_analysis",
+]
