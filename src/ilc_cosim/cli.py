@@ -109,8 +109,12 @@ def _cmd_init(args: argparse.Namespace) -> int:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from ilc_cosim.io import load_run
-    from ilc_cosim.report import write_report
+    from ilc_cosim.report import write_report, write_sweep_report
 
+    if (Path(args.run_dir) / "index.json").is_file():  # a sweep directory
+        for path in write_sweep_report(args.run_dir, formats=tuple(args.format)):
+            print(f"report written to {path}")
+        return 0
     run = load_run(args.run_dir)
     out = Path(args.out) if args.out else Path("reports") / run.info["name"]
     for path in write_report(run, out, formats=tuple(args.format)):
@@ -172,7 +176,8 @@ def _parser() -> argparse.ArgumentParser:
     init.add_argument("--overwrite", action="store_true")
     init.set_defaults(func=_cmd_init)
 
-    report = sub.add_parser("report", help="write the HTML/PDF report of a run directory")
+    report = sub.add_parser("report",
+                            help="write the HTML/PDF report of a run or sweep directory")
     report.add_argument("run_dir")
     report.add_argument("--out", help="report directory (default: reports/<name>)")
     report.add_argument("--format", nargs="+", choices=("html", "pdf"), default=["html", "pdf"])

@@ -295,8 +295,14 @@ target = "plant"
 param = "m_pl"
 values = [1.0]
 """)
-    assert run_sweep_cli(path, executor="serial", out=tmp_path / "o", quiet=True) == 0
+    from ilc_cosim.cli import main
+
+    assert main(["sweep", str(path), "--executor", "serial", "--out", str(tmp_path / "o"),
+                 "--quiet"]) == 0
     assert "1 of 1 points" in capsys.readouterr().out
+    html = (tmp_path / "o" / "report.html").read_text()
+    assert "Sweep outcome" in html and "data:image/png;base64," in html
+    assert (tmp_path / "o" / "report.pdf").stat().st_size > 1000
     bad = write(tmp_path, "base = 3\n", "bad.toml")
     assert run_sweep_cli(bad, out=tmp_path / "b", quiet=True) == 2
     assert "bad.toml" in capsys.readouterr().err

@@ -13,7 +13,7 @@ from ilc_cosim.io import RunData
 from ilc_cosim.report.content import ReportContent, report_content
 from ilc_cosim.report.figures import FIGURE_TITLES, paper_figures
 
-__all__ = ["write_report", "render_html", "render_pdf"]
+__all__ = ["write_report", "write_sweep_report", "render_html", "render_pdf"]
 
 _CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;
@@ -116,6 +116,33 @@ def write_report(
             atomic_write_bytes(copy, png.read_bytes())
         figures[png.stem] = copy
     content = report_content(run)
+    written = []
+    if "html" in formats:
+        atomic_write_text(out / "report.html", render_html(content, figures))
+        written.append(out / "report.html")
+    if "pdf" in formats:
+        render_pdf(content, figures, out / "report.pdf")
+        written.append(out / "report.pdf")
+    return written
+
+
+def write_sweep_report(
+    sweep_dir: str | Path, *, formats: Sequence[str] = ("html", "pdf")
+) -> list[Path]:
+    """Write ``report.html`` / ``report.pdf`` of a sweep directory (its summary tables and
+    figures, see :func:`ilc_cosim.sweep.sweep_report_section`) into that directory."""
+    from ilc_cosim.sweep import sweep_report_section
+
+    out = Path(sweep_dir)
+    tables, figure_paths = sweep_report_section(out)
+    content = ReportContent(
+        title=f"ilc-cosim sweep report: {out.name}",
+        summary=[f"Sweep directory: {out}", "Per-point results: points/*.json; table: "
+                 "summary.csv"],
+        tables=tables,
+        warnings=[],
+    )
+    figures = {p.stem: p for p in figure_paths}
     written = []
     if "html" in formats:
         atomic_write_text(out / "report.html", render_html(content, figures))

@@ -254,4 +254,9 @@ def run_sweep_cli(
     for p in result.points:
         if p["status"] == "failed":
             print(f"  point {p['index']} failed: {p['reason']}", file=sys.stderr)
+    if result.points:
+        from ilc_cosim.report import write_sweep_report
+
+        for report in write_sweep_report(result.out_dir):
+            print(f"  report: {report}")
     return 1 if result.missing or result.count("failed") else 0
