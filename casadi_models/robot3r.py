@@ -27,9 +27,10 @@ import casadi as ca
 
 from ilc_cosim.model.plant_model import PlantModel, Variable
 
-__all__ = ["build_model", "PARAMETERS"]
+__all__ = ["build_model", "energy_function", "kinematics", "energies", "PARAMETERS"]
 
-#: Section 4 of the paper, plus the payload and friction that it leaves open.
+#: Section 4 of the paper, plus the payload and friction that it leaves open. Inertias must
+#: be > 0: with every I_i > 0 the mass matrix is positive definite for any masses >= 0.
 PARAMETERS: tuple[Variable, ...] = (
     Variable("m1", "kg", "mass of link 1", 4.0, 0.0),
     Variable("m2", "kg", "mass of link 2", 3.0, 0.0),
@@ -40,9 +41,9 @@ PARAMETERS: tuple[Variable, ...] = (
     Variable("rc1", "m", "joint 1 to centre of mass of link 1", 0.5, 0.0),
     Variable("rc2", "m", "joint 2 to centre of mass of link 2", 0.5, 0.0),
     Variable("rc3", "m", "joint 3 to centre of mass of link 3", 0.4, 0.0),
-    Variable("I1", "kg.m2", "inertia of link 1 about its centre of mass", 0.08, 0.0),
-    Variable("I2", "kg.m2", "inertia of link 2 about its centre of mass", 0.2, 0.0),
-    Variable("I3", "kg.m2", "inertia of link 3 about its centre of mass", 0.2, 0.0),
+    Variable("I1", "kg.m2", "inertia of link 1 about its centre of mass", 0.08, 0.0, True),
+    Variable("I2", "kg.m2", "inertia of link 2 about its centre of mass", 0.2, 0.0, True),
+    Variable("I3", "kg.m2", "inertia of link 3 about its centre of mass", 0.2, 0.0, True),
     Variable("g", "m/s2", "gravitational acceleration (along -y)", 9.8067, 0.0),
     Variable("m_pl", "kg", "point payload at the tip (not given in the paper)", 0.0, 0.0),
     Variable("b1", "N.m.s/rad", "viscous friction of joint 1", 0.0, 0.0),

@@ -25,6 +25,7 @@ __all__ = [
     "StopConfig",
     "ExperimentConfig",
     "load_experiment",
+    "read_toml",
     "parse_experiment",
     "paper_experiment",
     "PAPER_TOML",
@@ -430,6 +431,29 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
     )
 
 
+def read_toml(path: str | Path, kind: str = "experiment") -> dict[str, Any]:
+    """Parse a TOML file of at most 10 MB.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, if it cannot be read, is too large or is not valid TOML.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read {kind} file: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: {kind} file is not UTF-8 text") from None
+    if len(text) > 10_000_000:
+        raise ConfigError(f"{path}: file is larger than 10 MB; refusing to parse it")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+
+
 def load_experiment(path: str | Path) -> ExperimentConfig:
     """Read an experiment TOML file.
 
@@ -438,18 +462,7 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
     ConfigError
         If the file cannot be read, is not valid TOML, or its content is invalid.
     """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read experiment file: {exc.strerror}") from None
-    if len(text) > 10_000_000:
-        raise ConfigError(f"{path}: file is larger than 10 MB; refusing to parse it")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
-    return parse_experiment(data, str(path))
+    return parse_experiment(read_toml(path), str(path))
 
 
 def paper_toml_text() -> str:

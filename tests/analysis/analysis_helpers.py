@@ -3,34 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+from plants import LinearPlant  # noqa: F401  (re-exported for the analysis tests)
 
 from ilc_cosim.analysis import LinearisedTrajectory
 from ilc_cosim.config import ExperimentConfig, PlantConfig, StopConfig, TrialConfig
 from ilc_cosim.learning import LearningLaw
 from ilc_cosim.reference import Reference
-
-
-class LinearPlant:
-    """x_{k+1} = A x_k + B u_k, y_k = C x_k, exposing the Plant protocol."""
-
-    velocity_of: dict = {}
-
-    def __init__(self, a, b, c, inputs=("u",), outputs=("q", "qd")) -> None:
-        self.a, self.b, self.c = (np.atleast_2d(np.asarray(m, float)) for m in (a, b, c))
-        self.input_names, self.output_names = tuple(inputs), tuple(outputs)
-        self.x = np.zeros(self.a.shape[0])
-
-    def reset(self) -> None:
-        self.x = np.zeros(self.a.shape[0])
-
-    def read(self, out: np.ndarray) -> None:
-        out[:] = self.c @ self.x
-
-    def step(self, u: np.ndarray, dt: float) -> None:
-        self.x = self.a @ self.x + self.b @ np.asarray(u, float)
-
-    def close(self) -> None:
-        pass
 
 
 def lti_trajectory(a, b, c, n_steps: int, dt: float) -> LinearisedTrajectory:

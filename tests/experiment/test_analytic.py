@@ -8,35 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from plants import ScalarDelayPlant
 
 from ilc_cosim.config import ExperimentConfig, PlantConfig, StopConfig, TrialConfig
 from ilc_cosim.experiment import run_experiment
 from ilc_cosim.learning import FixedGains, LearningLaw
 from ilc_cosim.reference import Reference
-
-
-class ScalarDelayPlant:
-    """y(t_{k+1}) = g u(t_k): a one-step delay with gain g (no state beyond y)."""
-
-    input_names = ("u",)
-    output_names = ("y",)
-    velocity_of: dict = {}
-
-    def __init__(self, g: float) -> None:
-        self.g = g
-        self.y = 0.0
-
-    def reset(self) -> None:
-        self.y = 0.0
-
-    def read(self, out: np.ndarray) -> None:
-        out[0] = self.y
-
-    def step(self, u: np.ndarray, dt: float) -> None:
-        self.y = self.g * float(u[0])
-
-    def close(self) -> None:
-        pass
 
 
 def scalar_config(gamma: float, mode: str = "previous", lead: int = 1) -> ExperimentConfig:

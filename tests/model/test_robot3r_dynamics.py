@@ -245,3 +245,17 @@ def test_negative_mass_is_rejected(model, name):
 def test_non_finite_parameter_is_rejected(model, value):
     with pytest.raises(ConfigError, match="non-finite"):
         model.parameter_vector({"I2": value})
+
+
+def test_zero_inertia_is_refused_so_the_mass_matrix_stays_positive_definite() -> None:
+    from ilc_cosim.exceptions import ConfigError
+    from ilc_cosim.model import load_builtin_model
+
+    model = load_builtin_model("robot3r")
+    with pytest.raises(ConfigError, match=r"I3.*expected > 0"):
+        model.parameter_vector({"m3": 0.0, "I3": 0.0, "m_pl": 0.0})
+    # massless links with positive inertia are fine: finite accelerations
+    p = model.parameter_vector({"m3": 0.0, "m_pl": 0.0, "I3": 1e-3})
+    xdot = np.asarray(model.ode_function()(np.array([0.3, -0.5, 0.8, 0, 0, 0]),
+                                           np.zeros(3), p)).ravel()
+    assert np.all(np.isfinite(xdot))

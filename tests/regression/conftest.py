@@ -11,8 +11,8 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
 import pytest
+from plants import ScalarDelayPlant
 
 from ilc_cosim.config import ExperimentConfig, PlantConfig, StopConfig, TrialConfig
 from ilc_cosim.experiment import ExperimentResult, run_experiment
@@ -20,30 +20,6 @@ from ilc_cosim.io import RunData, load_run, save_run
 from ilc_cosim.learning import FixedGains, LearningLaw
 from ilc_cosim.pytest_plugin import ilc_regression  # noqa: F401  (the plugin's fixture)
 from ilc_cosim.reference import Reference
-
-
-class ScalarDelayPlant:
-    """y(t_{k+1}) = g u(t_k): a one-step delay with gain g."""
-
-    input_names = ("u",)
-    output_names = ("y",)
-    velocity_of: dict = {}
-
-    def __init__(self, g: float) -> None:
-        self.g = g
-        self.y = 0.0
-
-    def reset(self) -> None:
-        self.y = 0.0
-
-    def read(self, out: np.ndarray) -> None:
-        out[0] = self.y
-
-    def step(self, u: np.ndarray, dt: float) -> None:
-        self.y = self.g * float(u[0])
-
-    def close(self) -> None:
-        pass
 
 
 def tiny_config() -> ExperimentConfig:

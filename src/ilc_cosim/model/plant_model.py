@@ -35,6 +35,9 @@ class Variable:
         Default value (parameters), start value (states); ignored for outputs.
     minimum : float or None
         Smallest physically meaningful value (parameters), or ``None``.
+    exclusive_minimum : bool
+        The value must be strictly greater than ``minimum`` (e.g. an inertia that keeps
+        the mass matrix positive definite).
     """
 
     name: str
@@ -42,6 +45,7 @@ class Variable:
     description: str = ""
     default: float = 0.0
     minimum: float | None = None
+    exclusive_minimum: bool = False
 
 
 def _names(variables: Sequence[Variable]) -> tuple[str, ...]:
@@ -225,9 +229,13 @@ def _vector(
         if not np.isfinite(fval):
             raise ConfigError(f"{kind} {name!r} of model {model.name!r}: got non-finite {fval}")
         var = variables[index[name]]
-        if var.minimum is not None and fval < var.minimum:
+        if var.minimum is not None and (
+            fval < var.minimum or (var.exclusive_minimum and fval == var.minimum)
+        ):
+            bound = ">" if var.exclusive_minimum else ">="
             raise ConfigError(
-                f"{kind} {name!r} of model {model.name!r}: expected >= {var.minimum}, got {fval}"
+                f"{kind} {name!r} of model {model.name!r}: expected {bound} {var.minimum}, "
+                f"got {fval}"
             )
         values[index[name]] = fval
     return values

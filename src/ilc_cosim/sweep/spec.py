@@ -41,12 +41,12 @@ random samples (all random and lhs entries share one ``n``): common random numbe
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ilc_cosim.config import read_toml
 from ilc_cosim.exceptions import ConfigError
 
 __all__ = ["VaryEntry", "SweepSpec", "parse_sweep", "load_sweep", "KINDS", "TARGETS"]
@@ -405,15 +405,5 @@ def load_sweep(path: str | Path) -> SweepSpec:
     ConfigError
         If the file cannot be read, is not valid TOML, or its content is invalid.
     """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read sweep file: {exc.strerror}") from None
-    if len(text) > 10_000_000:
-        raise ConfigError(f"{path}: file is larger than 10 MB; refusing to parse it")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    data = read_toml(path, "sweep")
     return parse_sweep(data, str(path))
