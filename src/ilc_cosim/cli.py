@@ -11,14 +11,14 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ilc_cosim.exceptions import ConfigError, IlcError
+from ilc_cosim.exceptions import IlcError
 
 __all__ = ["main"]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from ilc_cosim.experiment import run_experiment
-    from ilc_cosim.io import load_run, save_run
+    from ilc_cosim.io import check_run_target, load_run, save_run
 
     cfg = _experiment(args.experiment)
     if args.iterations is not None:
@@ -26,8 +26,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         cfg = dataclasses.replace(cfg, iterations=args.iterations)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
-    if out.exists() and any(out.iterdir()) and not args.overwrite:
-        raise ConfigError(f"{out}: already holds a run; choose another --out or pass --overwrite")
+    check_run_target(out.resolve(), overwrite=args.overwrite)  # refuse before running
     result = run_experiment(cfg, quiet=args.quiet)
     save_run(result, out, overwrite=args.overwrite)
     print(f"run written to {out}")
@@ -208,7 +207,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return args.func(args)
-    except (IlcError, FileExistsError, FileNotFoundError) as exc:
+    except (IlcError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

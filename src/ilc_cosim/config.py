@@ -165,7 +165,13 @@ class TrialConfig:
     step: float = 0.001
 
     def __post_init__(self) -> None:
-        n = round(self.duration / self.step) if self.step > 0 else 0
+        for name in ("duration", "step"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0
+            ):
+                raise ConfigError(f"trial.{name}: expected a finite number > 0 s, got {v!r}")
+        n = round(self.duration / self.step)
         if n + 1 > _MAX_SAMPLES:
             raise ConfigError(f"trial: {n + 1} samples exceed the limit of {_MAX_SAMPLES}")
         time_grid(self.duration, self.step)

@@ -250,7 +250,7 @@ def _warn_initial_error(trial: TrialResult, law: LearningLaw, names: tuple[str, 
         warnings.warn(
             f"law {law.name!r}: the plant does not start on the reference at t = 0: "
             f"{', '.join(bad)}. No input can remove this error, so the learned input near "
-            f"t = 0 grows every trial (see the 'u_start' metric); remedies: "
+            f"t = 0 grows every trial (see start_abs in inputs.csv); remedies: "
             f"plant.align_start = true, a reference that starts at the plant's state, or a "
             f"forgetting factor.",
             InitialConditionWarning,

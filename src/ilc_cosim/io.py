@@ -38,7 +38,7 @@ from ilc_cosim.atomic import dir_mode
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.experiment import ExperimentResult
 
-__all__ = ["save_run", "load_run", "RunData", "package_versions", "run_json"]
+__all__ = ["save_run", "load_run", "RunData", "check_run_target", "package_versions", "run_json"]
 
 SIGNAL_FIELDS = ("y", "u", "u_ff", "e", "de", "kp", "kd")
 
@@ -129,16 +129,18 @@ def run_json(result: ExperimentResult) -> dict:
 def save_run(result: ExperimentResult, directory: str | Path, *, overwrite: bool = False) -> Path:
     """Write ``result`` into the run directory ``directory`` (atomically, as a whole).
 
+    With ``overwrite`` only an empty directory or a previous run directory (its
+    ``run.json`` says ``"format": "ilc-cosim-run/1"``) is replaced: any other directory is
+    left alone, so a mistyped ``--out`` never deletes unrelated files.
+
     Raises
     ------
     ConfigError
-        If ``directory`` already holds a run (or other files) and ``overwrite`` is False.
+        If ``directory`` already holds a run and ``overwrite`` is False, or holds
+        something that is not a run, or is not a directory.
     """
-    target = Path(directory)
-    if target.exists() and any(target.iterdir()) and not overwrite:
-        raise ConfigError(
-            f"{target}: already holds a run; choose another --out or pass --overwrite"
-        )
+    target = Path(directory).resolve()
+    check_run_target(target, overwrite=overwrite)
     target.parent.mkdir(parents=True, exist_ok=True)
     _remove_stale_staging(target)
     staging = Path(tempfile.mkdtemp(dir=target.parent,
@@ -159,6 +161,36 @@ def save_run(result: ExperimentResult, directory: str | Path, *, overwrite: bool
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return target
+
+
+def check_run_target(target: Path, *, overwrite: bool) -> None:
+    """Refuse to write a run into ``target`` unless it is absent, empty, or (with
+    ``overwrite``) a previous run directory.
+
+    Raises
+    ------
+    ConfigError
+        Naming the directory and what it holds.
+    """
+    if not target.exists():
+        return
+    if not target.is_dir():
+        raise ConfigError(f"{target}: exists and is not a directory; choose another --out")
+    if not any(target.iterdir()):
+        return
+    if not overwrite:
+        raise ConfigError(
+            f"{target}: already holds a run; choose another --out or pass --overwrite"
+        )
+    try:
+        fmt = json.loads((target / "run.json").read_text()).get("format")
+    except (OSError, ValueError, AttributeError):
+        fmt = None
+    if fmt != "ilc-cosim-run/1":
+        raise ConfigError(
+            f"{target}: is not empty and is not an ilc-cosim run directory (no valid "
+            f"run.json); refusing to replace it even with --overwrite"
+        )
 
 
 def _exchange(a: Path, b: Path) -> bool:

@@ -69,8 +69,8 @@ def trial_metrics(
     n = len(plant.outputs)
     mon = len(plant.monitor)
     rows = slice(None)
-    if trial.failure is not None:
-        done = np.isfinite(trial.y).all(axis=1)
+    if trial.failure is not None:  # rows up to the first sample the trial did not finish
+        done = np.isfinite(trial.y).all(axis=1) & np.isfinite(trial.e).all(axis=1)
         rows = slice(0, int(np.argmin(done)) if not done.all() else len(t))
     y_mon = trial.y[:, n + len(plant.velocities):n + len(plant.velocities) + mon]
     errors = np.hstack([trial.e, r[:, n:n + mon] - y_mon])[rows]

@@ -20,7 +20,8 @@ from ilc_cosim.compiled import compile_c, generate_c
 
 __all__ = ["CompiledTrialLoop", "STAGES"]
 
-STAGES = {1: "reading the outputs", 2: "setting the inputs", 3: "doStep"}
+STAGES = {1: "reading the outputs", 2: "setting the inputs", 3: "doStep",
+          4: "doStep (the FMU set terminateSimulation)"}
 
 _P = ctypes.c_void_p
 _ARGTYPES = [
@@ -95,10 +96,12 @@ class CompiledTrialLoop:
             ctypes.addressof(self._t), ctypes.addressof(self._stage), ctypes.addressof(self._k),
         )
         t = self._t.value
-        if status == 0:
-            return t, None
         stage = self._stage.value
+        if stage == 0:
+            return t, None
         what = STAGES[stage]
         if stage == 3:
             what = f"doStep from t = {t!r} s to t = {t + dt!r} s"
+        elif stage == 4:
+            what = f"doStep from t = {t!r} s (the FMU set terminateSimulation)"
         return t, (what, status)

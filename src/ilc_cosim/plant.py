@@ -133,6 +133,7 @@ class CasadiPlant:
     def reset(self) -> None:
         """Return to the initial state at t = 0."""
         self.x = self.x0.copy()
+        self._u_full[:] = 0.0
         self.t = 0.0
 
     def read(self, out: np.ndarray) -> None:

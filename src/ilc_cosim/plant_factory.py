@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -24,12 +24,16 @@ class PlantHandle:
 
 
 def start_values(
-    cfg: PlantConfig, r0: np.ndarray | None, rd0: np.ndarray | None
+    cfg: PlantConfig,
+    r0: np.ndarray | None,
+    rd0: np.ndarray | None,
+    velocity_of: Mapping[str, str] | None = None,
 ) -> dict[str, float]:
     """Start values by *state* name (built-in model) or variable name (FMU).
 
     With ``align_start`` the tracked outputs and their rates start on the reference
-    ``r0``, ``rd0`` at t = 0.
+    ``r0``, ``rd0`` at t = 0. For the built-in model the rates are aligned through the
+    model's ``velocity_of`` even when no velocity outputs are mapped.
     """
     values = dict(cfg.start)
     if not cfg.align_start:
@@ -38,9 +42,17 @@ def start_values(
         raise ConfigError("plant.align_start needs the reference at t = 0")
     if cfg.fmu is not None:
         names = cfg.start_variables
+        given = list(r0) + (list(rd0) if cfg.velocities else [])
     else:
-        names = tuple(cfg.outputs) + tuple(cfg.velocities)
-    given = list(r0) + (list(rd0) if cfg.velocities else [])
+        rates = tuple(cfg.velocities) or tuple(
+            (velocity_of or {}).get(o, "") for o in cfg.outputs)
+        if not all(rates):
+            raise ConfigError(
+                "plant.align_start: the model has no rate state for every tracked output "
+                f"({', '.join(cfg.outputs)}); map plant.velocities or start the plant by hand"
+            )
+        names = tuple(cfg.outputs) + rates
+        given = list(r0) + list(rd0)
     values.update({n: float(v) for n, v in zip(names, given, strict=False)})
     return values
 
@@ -56,7 +68,8 @@ def open_plant(
     """
     from ilc_cosim.model import load_builtin_model
 
-    start = start_values(cfg, r0, rd0)
+    model = load_builtin_model(cfg.model) if cfg.fmu is None else None
+    start = start_values(cfg, r0, rd0, model.velocity_of if model is not None else None)
     velocity_of = dict(zip(cfg.outputs, cfg.velocities, strict=False))
     if cfg.fmu is None and cfg.backend == "casadi":
         model = load_builtin_model(cfg.model)

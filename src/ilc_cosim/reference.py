@@ -35,7 +35,9 @@ _FUNCTIONS = {
     "acos": ca.acos, "atan": ca.atan, "atan2": ca.atan2, "abs": ca.fabs,
     "min": ca.fmin, "max": ca.fmax,
 }
+_ARITY = {"atan2": 2, "min": 2, "max": 2}  # every other function takes one argument
 _CONSTANTS = {"pi": math.pi, "e": math.e}
+_MAX_EXPRESSION = 2000  # characters
 _BINOPS = {
     ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
     ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
@@ -51,10 +53,15 @@ def parse_expression(text: str, t: ca.SX, names: Mapping[str, ca.SX | float], wh
     ConfigError
         Naming ``where`` (e.g. ``"reference.q1 in paper.toml"``) and the offending part.
     """
+    if len(text) > _MAX_EXPRESSION:
+        raise ConfigError(
+            f"{where}: expression of {len(text)} characters; expected at most {_MAX_EXPRESSION}"
+        )
     try:
         tree = ast.parse(text, mode="eval")
-    except SyntaxError as exc:
-        raise ConfigError(f"{where}: cannot parse expression {text!r}: {exc.msg}") from None
+    except (SyntaxError, RecursionError, MemoryError, ValueError) as exc:
+        msg = getattr(exc, "msg", None) or type(exc).__name__
+        raise ConfigError(f"{where}: cannot parse expression {text!r}: {msg}") from None
 
     def walk(node: ast.AST) -> ca.SX:
         if isinstance(node, ast.Expression):
@@ -62,7 +69,10 @@ def parse_expression(text: str, t: ca.SX, names: Mapping[str, ca.SX | float], wh
         if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not (
             isinstance(node.value, bool)
         ):
-            return ca.SX(float(node.value))
+            try:
+                return ca.SX(float(node.value))
+            except OverflowError:
+                raise ConfigError(f"{where}: number too large in {text!r}") from None
         if isinstance(node, ast.Name):
             if node.id == "t":
                 return t
@@ -85,6 +95,12 @@ def parse_expression(text: str, t: ca.SX, names: Mapping[str, ca.SX | float], wh
             isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
             and node.func.id in _FUNCTIONS and not node.keywords
         ):
+            arity = _ARITY.get(node.func.id, 1)
+            if len(node.args) != arity:
+                raise ConfigError(
+                    f"{where}: {node.func.id}() takes {arity} argument"
+                    f"{'s' if arity > 1 else ''}, got {len(node.args)} in {text!r}"
+                )
             return _FUNCTIONS[node.func.id](*(walk(a) for a in node.args))
         raise ConfigError(
             f"{where}: unsupported syntax {ast.unparse(node)!r} in {text!r} "
@@ -93,8 +109,8 @@ def parse_expression(text: str, t: ca.SX, names: Mapping[str, ca.SX | float], wh
 
     try:
         return walk(tree)
-    except TypeError as exc:
-        raise ConfigError(f"{where}: wrong number of arguments in {text!r}: {exc}") from None
+    except (RecursionError, MemoryError):
+        raise ConfigError(f"{where}: expression {text[:60]!r}... is nested too deeply") from None
 
 
 def time_grid(duration: float, step: float) -> np.ndarray:
@@ -187,8 +203,14 @@ class Reference:
                 f"{path}: expected a header starting with 't' and at least 2 data rows"
             )
         header = tuple(h.strip() for h in rows[0][1:])
+        body = [r for r in rows[1:] if r]
+        for i, r in enumerate(body, start=2):
+            if len(r) != len(header) + 1:
+                raise ConfigError(
+                    f"{path}: line {i} has {len(r)} fields, expected {len(header) + 1}"
+                )
         try:
-            data = np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float)
+            data = np.array([[float(v) for v in r] for r in body], dtype=float)
         except ValueError as exc:
             raise ConfigError(f"{path}: non-numeric value ({exc})") from None
         if data.shape[1] != len(header) + 1 or not np.all(np.isfinite(data)):
@@ -200,9 +222,18 @@ class Reference:
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Desired values and rates on the grid ``t``, each ``(len(t), n_signals)``."""
         if self.expressions:
-            _, fun = self._functions()
+            names, fun = self._functions()
             values, rates = fun.map(len(t))(t[None, :])
-            return np.asarray(values).T.copy(), np.asarray(rates).T.copy()
+            values, rates = np.asarray(values).T.copy(), np.asarray(rates).T.copy()
+            for kind, arr in (("value", values), ("rate", rates)):
+                bad = ~np.isfinite(arr)
+                if bad.any():
+                    k, j = np.argwhere(bad)[0]
+                    raise ConfigError(
+                        f"{self.source}.{names[j]}: the {kind} is {arr[k, j]} at t = {t[k]:g} s; "
+                        "a reference must be finite over the whole trial"
+                    )
+            return values, rates
         header, data = self._read_csv()
         if t[0] < data[0, 0] - 1e-12 or t[-1] > data[-1, 0] + 1e-12:
             raise ConfigError(

@@ -63,3 +63,28 @@ def test_compiled_loop_reports_a_failing_dostep_like_the_python_loop(thirdparty_
     assert "doStep from t = 0.5" in verdict.reason and "configured to fail" in verdict.reason
     trial = native.laws[0].trials[0]
     assert np.isfinite(trial.y[50]).all() and np.isnan(trial.y[51:]).all()
+
+
+def test_without_a_compiler_the_python_loop_runs_with_a_notice(monkeypatch, capsys) -> None:
+    import ilc_cosim.compiled as compiled
+    from ilc_cosim.exceptions import BuildError, IlcWarning
+
+    cfg = paper_experiment()
+    cfg = dataclasses.replace(cfg, iterations=2,
+                              trial=dataclasses.replace(cfg.trial, duration=0.5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InitialConditionWarning)
+        reference = run_experiment(cfg, quiet=True, compiled=True)
+
+    def no_compiler(*args, **kwargs):
+        raise BuildError("no C compiler found (tried $CC, cc, gcc)")
+
+    monkeypatch.setattr(compiled, "find_compiler", no_compiler)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fallback = run_experiment(cfg, quiet=True, compiled=True)
+    err = capsys.readouterr().err
+    assert "notice: trial loop not compiled, using the Python loop" in err
+    assert any(issubclass(w.category, IlcWarning) and "CasADi interpreter" in str(w.message)
+               for w in caught)
+    assert_same(reference, fallback)

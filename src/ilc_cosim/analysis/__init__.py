@@ -1,7 +1,10 @@
 """Convergence analysis of PD-type ILC laws: linearisation, lifted operators, verdicts.
 
 ``analyze_experiment(config)`` linearises the built-in plant along the reference and
-returns one :class:`ConvergenceReport` per law; ``write_analysis`` stores them.
+returns one :class:`ConvergenceReport` per law; ``write_analysis`` stores them. For an
+FMU without a symbolic model, ``identify_lifted_plant`` / ``linearise_fmu_along`` and
+``analyze_fmu_law`` (used by ``analyze_experiment`` for ``plant.fmu``) do the same from
+the FMU alone.
 """
 
 from ilc_cosim.analysis.conditions import (
@@ -12,6 +15,14 @@ from ilc_cosim.analysis.conditions import (
     analyze_law,
     linearise_experiment,
     operator_for,
+)
+from ilc_cosim.analysis.dense import dense_trial_operator, finite_difference_rates
+from ilc_cosim.analysis.fmu_linearise import (
+    FmuLinearisation,
+    analyze_fmu_law,
+    identify_experiment,
+    identify_lifted_plant,
+    linearise_fmu_along,
 )
 from ilc_cosim.analysis.frequency import (
     SensitivityResponse,
@@ -47,6 +58,13 @@ __all__ = [
     "analyze_law",
     "linearise_experiment",
     "operator_for",
+    "FmuLinearisation",
+    "analyze_fmu_law",
+    "dense_trial_operator",
+    "finite_difference_rates",
+    "identify_experiment",
+    "identify_lifted_plant",
+    "linearise_fmu_along",
     "SensitivityResponse",
     "double_integrator_bound",
     "frozen_symbol_rate",

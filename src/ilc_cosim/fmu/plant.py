@@ -172,7 +172,7 @@ class FmuPlant:
         self._limits = limits
         self._fmu: Any = None
         self._unzip_dir: Path | None = None
-        self._states: list[FmuState] = []
+        self._states: dict[int, FmuState] = {}
         self._closed = False
         md, self._cs_attrs = _read_model_description(self.path, limits)
         self.model_description = md
@@ -371,22 +371,40 @@ class FmuPlant:
             self._fail("reading the outputs", status)
         np.copyto(out, self._y_view)
 
-    def step(self, u: np.ndarray, dt: float) -> None:
-        """Apply ``u`` (held constant) and advance by ``dt`` seconds with one doStep."""
+    def set_inputs(self, u: np.ndarray) -> None:
+        """Set the inputs to ``u`` without stepping (e.g. before a directional derivative)."""
         np.copyto(self._u_view, u)
         if self.fmi_version == 2:
             status = self._c_set_real(self._comp, self._vr_in, self._n_in, self._u_ptr)
-            if status > 1:
-                self._fail("setting the inputs", status)
-            status = self._c_do_step(self._comp, self.t, dt, 1)
         else:
             status = self._c_set_real(self._comp, self._vr_in, self._n_in, self._u_ptr,
                                       self._n_in)
-            if status > 1:
-                self._fail("setting the inputs", status)
+        if status > 1:
+            self._fail("setting the inputs", status)
+
+    def get_real(self, names: Sequence[str]) -> np.ndarray:
+        """Current values of the Real/Float64 variables ``names`` (not for the hot path)."""
+        self._check_open()
+        vrs = [self._variable(n, "variable", real=True).valueReference for n in names]
+        try:
+            values = (self._fmu.getReal(vrs) if self.fmi_version == 2
+                      else self._fmu.getFloat64(vrs))
+        except Exception as exc:
+            raise FmuError(f"{self.path}: reading {', '.join(names)} failed: {exc}") from exc
+        return np.asarray(values, dtype=float)
+
+    def step(self, u: np.ndarray, dt: float) -> None:
+        """Apply ``u`` (held constant) and advance by ``dt`` seconds with one doStep."""
+        self.set_inputs(u)
+        if self.fmi_version == 2:
+            status = self._c_do_step(self._comp, self.t, dt, 1)
+        else:
             fp = self._flag_ptrs
             status = self._c_do_step(self._comp, self.t, dt, True, fp[0], fp[1], fp[2],
                                      self._last_ptr)
+            if status <= 1 and self._flags[1].value:
+                self._fail(f"doStep from t = {self.t!r} s (the FMU set terminateSimulation)",
+                           status)
         if status > 1:
             self._fail(f"doStep from t = {self.t!r} s to t = {self.t + dt!r} s", status)
         self.t += dt
@@ -443,13 +461,26 @@ class FmuPlant:
         except Exception as exc:
             raise FmuError(f"{self.path}: getting the FMU state failed: {exc}") from exc
         state = FmuState(ptr, self.t, id(self))
-        self._states.append(state)
+        self._states[id(state)] = state
         return state
+
+    def free_state(self, state: FmuState) -> None:
+        """Release a snapshot taken by :meth:`get_state` (idempotent for this plant)."""
+        if self._states.pop(id(state), None) is None or self._closed:
+            return
+        try:
+            if self.fmi_version == 2:
+                self._fmu.freeFMUstate(state.pointer)
+            else:
+                self._fmu.freeFMUState(state.pointer)
+        except Exception as exc:
+            raise FmuError(f"{self.path}: freeing the FMU state failed: {exc}") from exc
 
     def set_state(self, state: FmuState) -> None:
         """Restore a snapshot taken by :meth:`get_state` of this plant."""
         self._check_open()
-        if not isinstance(state, FmuState) or state.owner != id(self) or state not in self._states:
+        if (not isinstance(state, FmuState) or state.owner != id(self)
+                or self._states.get(id(state)) is not state):
             raise FmuError(f"{self.path}: set_state needs a live state from this plant's get_state")
         try:
             if self.fmi_version == 2:
@@ -505,7 +536,7 @@ class FmuPlant:
             raise FmuError(f"{self.path}: the plant is closed")
 
     def _free_states(self) -> None:
-        for s in self._states:
+        for s in self._states.values():
             try:
                 if self.fmi_version == 2:
                     self._fmu.freeFMUstate(s.pointer)

@@ -16,7 +16,9 @@ typedef int (*get_real3_t)(void *, const unsigned int *, size_t, double *, size_
 typedef int (*do_step3_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
 /* Returns 0 on success; otherwise the FMI status, with *stage = 1 (get outputs),
- * 2 (set inputs) or 3 (doStep), *t_reached the time of the failure and *k_failed
+ * 2 (set inputs), 3 (doStep) or 4 (FMI 3 doStep set terminateSimulation; the
+ * return value is then the doStep status, possibly OK), *t_reached the time of the
+ * failure and *k_failed
  * the sample index. */
 int ilc_trial(int fmi_version, void *comp, void *set_real, void *get_real, void *do_step,
               const unsigned int *vr_in, long n_in, const unsigned int *vr_out, long n_out,
@@ -67,6 +69,7 @@ int ilc_trial(int fmi_version, void *comp, void *set_real, void *get_real, void 
             : ((do_step3_t)do_step)(comp, t, dt, true, &flags[0], &flags[1], &flags[2],
                                     &last_time);
         if (status > 1) { *stage = 3; break; }
+        if (fmi_version == 3 && flags[1]) { *stage = 4; break; }  /* terminateSimulation */
         t += dt;
     }
     *t_reached = t;
