@@ -14,30 +14,25 @@ import hashlib
 import shutil
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ilc_cosim.exceptions import FmuError
-from ilc_cosim.fmu.archive import (
-    ArchiveLimits,
-    check_model_description,
-    read_model_description_xml,
-    safe_extract,
+from ilc_cosim.fmu.archive import ArchiveLimits, safe_extract
+from ilc_cosim.fmu.handles import (
+    FmuState,
+    NativeInterface,
+    read_cosimulation_description,
+    status_name,
 )
 
-__all__ = ["FmuPlant", "FmuState", "NativeInterface"]
+__all__ = ["FmuPlant", "FmuState", "NativeInterface"]  # the last two re-exported
 
-_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _REAL_TYPES = {"Real", "Float64"}
 _INT_TYPES = {"Integer", "Int32"}
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
-
-
-def _status_name(status: int) -> str:
-    return _STATUS[status] if 0 <= status < len(_STATUS) else f"illegal status {status}"
 
 
 def _bound(value: Any, default: float) -> float:
@@ -45,77 +40,6 @@ def _bound(value: Any, default: float) -> float:
         return float(value) if value is not None else default
     except (TypeError, ValueError):
         return default
-
-
-class FmuState:
-    """An opaque FMU state snapshot taken by :meth:`FmuPlant.get_state`.
-
-    Attributes
-    ----------
-    time : float
-        Simulation time (s) at which the snapshot was taken.
-    """
-
-    __slots__ = ("pointer", "time", "owner")
-
-    def __init__(self, pointer: ctypes.c_void_p, time: float, owner: int) -> None:
-        self.pointer = pointer
-        self.time = time
-        self.owner = owner
-
-
-def _read_model_description(
-    path: Path, limits: ArchiveLimits | None = None
-) -> tuple[Any, dict[str, str]]:
-    """fmpy's model description of ``path`` and the attributes of its ``<CoSimulation>``.
-
-    The attributes are read from the XML because fmpy drops some FMI 3.0 capability flags
-    (``providesDirectionalDerivatives``). The archive and the XML are checked against
-    ``limits`` first (:mod:`ilc_cosim.fmu.archive`).
-    """
-    import fmpy
-
-    xml = read_model_description_xml(path, limits)
-    root = check_model_description(xml, path, limits)
-    version = root.get("fmiVersion", "")
-    if not (version == "2.0" or version.startswith("3.")):
-        raise FmuError(
-            f"{path}: FMI {version or '(no fmiVersion)'} FMUs are not supported; "
-            "expected an FMI 2.0 or 3.0 co-simulation FMU"
-        )
-    try:
-        md = fmpy.read_model_description(str(path))
-    except Exception as exc:  # fmpy raises bare Exceptions / lxml errors
-        raise FmuError(f"{path}: invalid modelDescription.xml: {exc}") from exc
-    if md.coSimulation is None:
-        kinds = [k for k, v in (("model exchange", md.modelExchange),
-                                ("scheduled execution", getattr(md, "scheduledExecution", None)))
-                 if v is not None]
-        raise FmuError(
-            f"{path}: the FMU supports {' and '.join(kinds) or 'no interface'} only; "
-            "co-simulation is needed"
-        )
-    cs = root.find("CoSimulation")
-    return md, dict(cs.attrib) if cs is not None else {}
-
-
-@dataclass(frozen=True)
-class NativeInterface:
-    """What a compiled trial loop needs to call an FMU directly (see ``native_interface``).
-
-    ``component`` and the function entries are raw addresses; ``vr_in``/``vr_out`` are
-    ctypes arrays of value references.
-    """
-
-    fmi_version: int
-    component: int
-    set_real: int
-    get_real: int
-    do_step: int
-    vr_in: Any
-    vr_out: Any
-    n_in: int
-    n_out: int
 
 
 class FmuPlant:
@@ -174,7 +98,7 @@ class FmuPlant:
         self._unzip_dir: Path | None = None
         self._states: dict[int, FmuState] = {}
         self._closed = False
-        md, self._cs_attrs = _read_model_description(self.path, limits)
+        md, self._cs_attrs = read_cosimulation_description(self.path, limits)
         self.model_description = md
         self.fmi_version = 2 if md.fmiVersion == "2.0" else 3
         self.model_name: str = md.modelName
@@ -272,7 +196,7 @@ class FmuPlant:
 
     def _on_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         text = (message or b"").decode("utf-8", "replace")
-        self._log.append(f"[{_status_name(status)}] {text}")
+        self._log.append(f"[{status_name(status)}] {text}")
 
     def _instantiate(self) -> None:
         fmu = self._fmu
@@ -448,7 +372,7 @@ class FmuPlant:
 
     def _fail(self, what: str, status: int) -> None:
         raise FmuError(f"{self.path}: {what} failed at t = {self.t!r} s with FMI status "
-                       f"{status} ({_status_name(status)}){self._log_tail()}")
+                       f"{status} ({status_name(status)}){self._log_tail()}")
 
     # -- extras ----------------------------------------------------------------------
     def get_state(self) -> FmuState:
