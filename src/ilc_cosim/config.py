@@ -26,6 +26,7 @@ __all__ = [
     "ExperimentConfig",
     "load_experiment",
     "read_toml",
+    "check_keys",
     "parse_experiment",
     "paper_experiment",
     "PAPER_TOML",
@@ -286,7 +287,11 @@ def _numbers(table: Any, where: str) -> dict[str, float]:
     return out
 
 
-def _check_keys(table: Any, allowed: set[str], where: str) -> None:
+def check_keys(table: Any, allowed: set[str], where: str) -> None:
+    """Raise :class:`ConfigError` unless ``table`` is a mapping with only ``allowed`` keys.
+
+    The message names ``where`` (file and table) and the first unknown key.
+    """
     if not isinstance(table, Mapping):
         raise ConfigError(f"{where}: expected a table, got {table!r}")
     unknown = sorted(set(table) - allowed)
@@ -318,7 +323,7 @@ def _parse_law(table: Any, where: str) -> LearningLaw:
     if kind not in _LAW_GAINS:
         raise ConfigError(f"{where}.type: expected one of {', '.join(_LAW_GAINS)}, got {kind!r}")
     cls, gain_keys = _LAW_GAINS[kind]
-    _check_keys(table, common | set(gain_keys), where)
+    check_keys(table, common | set(gain_keys), where)
     missing = [k for k in gain_keys if k not in table]
     if missing:
         raise ConfigError(f"{where}: missing gain {missing[0]!r} for type {kind!r}")
@@ -329,7 +334,7 @@ def _parse_law(table: Any, where: str) -> LearningLaw:
     q_filter = None
     if "q_filter" in table:
         q = table["q_filter"]
-        _check_keys(q, {"cutoff", "order"}, f"{where}.q_filter")
+        check_keys(q, {"cutoff", "order"}, f"{where}.q_filter")
         q_filter = QFilter(
             cutoff=_value(q, "cutoff", float, f"{where}.q_filter", None),
             order=_value(q, "order", int, f"{where}.q_filter", 2),
@@ -358,7 +363,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
         For unknown keys, wrong types or inconsistent values, naming ``source`` and key.
     """
     top = {"name", "description", "iterations", "plant", "trial", "reference", "laws", "stop"}
-    _check_keys(data, top, source)
+    check_keys(data, top, source)
     p = data.get("plant", {})
     w = f"{source}: plant"
     plant_keys = {
@@ -366,7 +371,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
         "velocities", "monitor", "parameters", "start", "align_start", "start_variables",
         "isolated", "timeout",
     }
-    _check_keys(p, plant_keys, w)
+    check_keys(p, plant_keys, w)
     d = PlantConfig()
     fmu = _value(p, "fmu", str, w, None)
     if fmu is not None and not Path(fmu).is_absolute() and source not in ("<dict>", "<python>"):
@@ -390,13 +395,13 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
             timeout=_value(p, "timeout", float, w, d.timeout),
         )
         t = data.get("trial", {})
-        _check_keys(t, {"duration", "step"}, f"{source}: trial")
+        check_keys(t, {"duration", "step"}, f"{source}: trial")
         trial = TrialConfig(
             duration=_value(t, "duration", float, f"{source}: trial", 10.0),
             step=_value(t, "step", float, f"{source}: trial", 0.001),
         )
         s = data.get("stop", {})
-        _check_keys(s, {"tolerance", "divergence_factor"}, f"{source}: stop")
+        check_keys(s, {"tolerance", "divergence_factor"}, f"{source}: stop")
         stop = StopConfig(
             tolerance=_value(s, "tolerance", float, f"{source}: stop", None),
             divergence_factor=_value(s, "divergence_factor", float, f"{source}: stop", 100.0),
@@ -407,7 +412,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
     r = data.get("reference")
     if r is None:
         raise ConfigError(f"{source}: missing [reference] table")
-    _check_keys(r, {"signals", "constants", "csv"}, f"{source}: reference")
+    check_keys(r, {"signals", "constants", "csv"}, f"{source}: reference")
     signals = r.get("signals", {})
     if not isinstance(signals, Mapping) or not all(isinstance(v, str) for v in signals.values()):
         raise ConfigError(f"{source}: reference.signals: expected a table of name = \"expression\"")

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import zipfile
 from pathlib import Path
 
 import pytest
+from fmu_testing import binary_member, compile_fmu_library, zip_fmu  # noqa: F401
 
 FMUS = Path(__file__).parent / "fmus"
 
@@ -15,36 +13,14 @@ FMUS = Path(__file__).parent / "fmus"
 MODES = {"none": 0, "error": 1, "nan": 2, "hang": 3, "segfault": 4}
 
 
-def zip_fmu(files: dict[str, Path | bytes], out: Path) -> Path:
-    """Write an FMU archive ``out`` from ``{member name: file or bytes}``."""
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, content in files.items():
-            if isinstance(content, Path):
-                zf.write(content, name)
-            else:
-                zf.writestr(name, content)
-    return out
-
-
 @pytest.fixture(scope="session")
 def misbehave_parts(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
     """The compiled shared library, its archive member name and the model description."""
-    import fmpy
-
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("no C compiler")
     root = tmp_path_factory.mktemp("misbehave")
-    lib = root / "Misbehave.so"
-    headers = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run(
-        [cc, "-O1", "-fPIC", "-shared", f"-I{headers}", str(FMUS / "misbehave.c"),
-         "-o", str(lib)],
-        check=True, capture_output=True,
-    )
+    lib = compile_fmu_library(FMUS / "misbehave.c", root / "Misbehave.so", opt="-O1")
     return {
         "lib": lib,
-        "binary": f"binaries/{fmpy.platform}/Misbehave.so",
+        "binary": binary_member("Misbehave"),
         "md": (FMUS / "modelDescription.xml").read_text(),
         "root": root,
     }

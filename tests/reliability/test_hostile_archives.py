@@ -9,7 +9,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest import zip_fmu
+from fmu_testing import zip_fmu
 
 from ilc_cosim.exceptions import FmuError
 from ilc_cosim.fmu import FmuPlant, archive

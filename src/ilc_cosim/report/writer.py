@@ -115,7 +115,12 @@ def write_report(
         if copy.resolve() != png.resolve():
             atomic_write_bytes(copy, png.read_bytes())
         figures[png.stem] = copy
-    content = report_content(run)
+    return _write_formats(report_content(run), figures, out, formats)
+
+
+def _write_formats(
+    content: ReportContent, figures: dict[str, Path], out: Path, formats: Sequence[str]
+) -> list[Path]:
     written = []
     if "html" in formats:
         atomic_write_text(out / "report.html", render_html(content, figures))
@@ -142,12 +147,4 @@ def write_sweep_report(
         tables=tables,
         warnings=[],
     )
-    figures = {p.stem: p for p in figure_paths}
-    written = []
-    if "html" in formats:
-        atomic_write_text(out / "report.html", render_html(content, figures))
-        written.append(out / "report.html")
-    if "pdf" in formats:
-        render_pdf(content, figures, out / "report.pdf")
-        written.append(out / "report.pdf")
-    return written
+    return _write_formats(content, {p.stem: p for p in figure_paths}, out, formats)

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ilc_cosim.config import read_toml
+from ilc_cosim.config import check_keys, read_toml
 from ilc_cosim.exceptions import ConfigError
 
 __all__ = ["VaryEntry", "SweepSpec", "parse_sweep", "load_sweep", "KINDS", "TARGETS"]
@@ -318,18 +318,8 @@ def _floats(table: Mapping[str, Any], key: str, where: str) -> tuple[float, ...]
     return tuple(float(x) for x in v)
 
 
-def _check_keys(table: Any, allowed: set[str], where: str) -> None:
-    if not isinstance(table, Mapping):
-        raise ConfigError(f"{where}: expected a table, got {table!r}")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ConfigError(
-            f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})"
-        )
-
-
 def _parse_vary(t: Any, where: str) -> VaryEntry:
-    _check_keys(t, _VARY_KEYS, where)
+    check_keys(t, _VARY_KEYS, where)
     number = "a number"
     return VaryEntry(
         kind=_get(t, "kind", str, "a string", where, ""),
@@ -362,7 +352,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<dict>") -> SweepSpec:
     ConfigError
         For unknown keys, wrong types or inconsistent values, naming ``source`` and key.
     """
-    _check_keys(data, _TOP_KEYS, source)
+    check_keys(data, _TOP_KEYS, source)
     base = _get(data, "base", str, "a string ('paper' or a path)", source)
     if base is None:
         raise ConfigError(f"{source}: base: missing (an experiment TOML path or 'paper')")
@@ -373,7 +363,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<dict>") -> SweepSpec:
     if not isinstance(vary, list):
         raise ConfigError(f"{source}: vary: expected an array of tables [[vary]]")
     override = data.get("override", {})
-    _check_keys(override, {"name", "description", "iterations", "plant", "trial", "stop",
+    check_keys(override, {"name", "description", "iterations", "plant", "trial", "stop",
                            "reference"}, f"{source}: override")
     laws = data.get("laws", [])
     if not isinstance(laws, list) or not all(isinstance(x, str) for x in laws):
