@@ -13,7 +13,6 @@ import ctypes
 import hashlib
 import os
 import subprocess
-import sys
 import tempfile
 import warnings
 from collections.abc import Sequence
@@ -144,8 +143,6 @@ class RowEvaluator:
                     f"{fun.name()}: using the CasADi interpreter ({first})", IlcWarning,
                     stacklevel=2,
                 )
-                print(f"notice: {fun.name()} not compiled, Python fallback: {first}",
-                      file=sys.stderr)
 
     def _bind_native(self, lib_path: Path) -> None:
         lib = ctypes.CDLL(str(lib_path))

@@ -70,15 +70,15 @@ def open_plant(
 
     model = load_builtin_model(cfg.model) if cfg.fmu is None else None
     start = start_values(cfg, r0, rd0, model.velocity_of if model is not None else None)
-    velocity_of = dict(zip(cfg.outputs, cfg.velocities, strict=False))
-    if cfg.fmu is None and cfg.backend == "casadi":
-        model = load_builtin_model(cfg.model)
+    if model is not None:
         unknown = [s for s in start if s not in model.state_names]
         if unknown:
             raise ConfigError(
                 f"plant.start: {unknown[0]!r} is not a state of model {model.name!r} "
                 f"(states: {', '.join(model.state_names)})"
             )
+    velocity_of = dict(zip(cfg.outputs, cfg.velocities, strict=False))
+    if model is not None and cfg.backend == "casadi":
         plant = CasadiPlant(
             model, parameters=cfg.parameters, initial_state=start,
             n_substeps=cfg.n_substeps, inputs=cfg.inputs, outputs=cfg.output_order,
@@ -87,14 +87,7 @@ def open_plant(
     else:
         from ilc_cosim.fmu import FmuPlant, ensure_fmu
 
-        if cfg.fmu is None:
-            model = load_builtin_model(cfg.model)
-            unknown = [s for s in start if s not in model.state_names]
-            if unknown:
-                raise ConfigError(
-                    f"plant.start: {unknown[0]!r} is not a state of model {model.name!r} "
-                    f"(states: {', '.join(model.state_names)})"
-                )
+        if model is not None:
             path = ensure_fmu(cfg.model, fmi_version=cfg.fmi_version, n_substeps=cfg.n_substeps)
             start = {f"{k}_0": v for k, v in start.items()}
         else:

@@ -142,6 +142,8 @@ class TrialRunner:
         }
         self._native = None
         self._law_step = None
+        self._rows: tuple[list, ...] | None = None
+        self._increment = None
         if self._remote is not None:
             return
         b = self._buffers
@@ -216,7 +218,7 @@ class TrialRunner:
 
     def _row_views(self) -> tuple[list, ...]:
         """Per-sample views of the buffers, made once so the loop allocates no arrays."""
-        if not hasattr(self, "_rows"):
+        if self._rows is None:
             b, n = self._buffers, self.n
             y = b["y"]
             self._rows = (
@@ -274,10 +276,10 @@ class TrialRunner:
 
     def next_input(self, trial: TrialResult) -> np.ndarray:
         """The stored input for the next trial (the law's between-trial update)."""
-        if not hasattr(self, "_increment") and self.law.learns_between_trials:
+        if self._increment is None and self.law.learns_between_trials:
             self._increment = self.law.increment_function(self.n, self.r.shape[0])
         return self.law.update(
-            trial.u, trial.e, trial.de, self.dt, getattr(self, "_increment", None)
+            trial.u, trial.e, trial.de, self.dt, self._increment
         )
 
 
