@@ -57,9 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     # a private temp folder, so that other processes' files do not count
     tempfile.tempdir = tempfile.mkdtemp(prefix="ilc_long_run_")
 
-    from ilc_cosim.fmu import FmuPlant, ensure_fmu
+    from ilc_cosim.export import ensure_fmu
     from ilc_cosim.learning import FixedGains, LearningLaw
-    from ilc_cosim.trial import TrialRunner
+    from ilc_cosim.master.trial import TrialRunner
+    from ilc_cosim.plants import FmuPlant
 
     before_open = snapshot()
     path = ensure_fmu("robot3r")

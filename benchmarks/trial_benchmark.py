@@ -31,14 +31,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ilc_cosim.compiled import compile_c
 from ilc_cosim.config import paper_experiment
-from ilc_cosim.experiment import run_experiment
-from ilc_cosim.fmu import FmuPlant, ensure_fmu
+from ilc_cosim.export import ensure_fmu
 from ilc_cosim.learning import FixedGains
+from ilc_cosim.master.compiled import compile_c
+from ilc_cosim.master.experiment import run_experiment
+from ilc_cosim.master.trial import TrialRunner
 from ilc_cosim.model import load_builtin_model
+from ilc_cosim.plants import FmuPlant
 from ilc_cosim.reference import time_grid
-from ilc_cosim.trial import TrialRunner
 
 HERE = Path(__file__).parent
 warnings.simplefilter("ignore")
@@ -231,7 +232,7 @@ def bench_experiment(scipy_iterations: int) -> list[tuple[str, float]]:
 def bench_memory() -> float:
     code = ("import resource, warnings; warnings.simplefilter('ignore');"
             "from ilc_cosim.config import paper_experiment;"
-            "from ilc_cosim.experiment import run_experiment;"
+            "from ilc_cosim.master.experiment import run_experiment;"
             "res = run_experiment(paper_experiment(), quiet=True);"
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -17,8 +17,8 @@ __all__ = ["main"]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from ilc_cosim.experiment import run_experiment
-    from ilc_cosim.io import check_run_target, load_run, save_run
+    from ilc_cosim.master.experiment import run_experiment
+    from ilc_cosim.results.run_store import check_run_target, load_run, save_run
 
     cfg = _experiment(args.experiment)
     if args.iterations is not None:
@@ -80,7 +80,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _cmd_build_fmu(args: argparse.Namespace) -> int:
-    from ilc_cosim.fmu import ensure_fmu, export_fmu
+    from ilc_cosim.export import ensure_fmu, export_fmu
     from ilc_cosim.model import load_builtin_model
 
     if args.out:
@@ -107,8 +107,8 @@ def _cmd_init(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from ilc_cosim.io import load_run
     from ilc_cosim.report import write_report, write_sweep_report
+    from ilc_cosim.results.run_store import load_run
 
     if (Path(args.run_dir) / "index.json").is_file():  # a sweep directory
         for path in write_sweep_report(args.run_dir, formats=tuple(args.format)):
@@ -122,7 +122,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_baseline(args: argparse.Namespace) -> int:
-    from ilc_cosim.regression import baseline_main_check, baseline_main_save
+    from ilc_cosim.results.regression import baseline_main_check, baseline_main_save
 
     if args.action == "save":
         return baseline_main_save(args.run_dir, args.baseline_dir, args.rtol, args.atol)
@@ -131,11 +131,29 @@ def _cmd_baseline(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from ilc_cosim.sweep import run_sweep_cli
+    """``ilc-cosim sweep SWEEP.toml``: run a sweep, print where its results are, write its
+    report. 0 when every point has a result and none failed (diverged points are results);
+    1 when points failed or are missing; 2 for bad input."""
+    from ilc_cosim.report import write_sweep_report
+    from ilc_cosim.sweep import load_sweep, run_sweep
 
-    return run_sweep_cli(args.sweep, executor=args.executor, scheduler=args.scheduler,
-                         workers=args.workers, out=Path(args.out) if args.out else None,
-                         quiet=args.quiet)
+    spec = load_sweep(args.sweep)
+    out_dir = Path(args.out) if args.out else Path("sweeps") / spec.name
+    result = run_sweep(spec, out_dir=out_dir, executor=args.executor or "local",
+                       workers=args.workers, scheduler=args.scheduler, quiet=args.quiet)
+    n = len(result.points) + len(result.missing)
+    print(f"sweep written to {result.out_dir} ({len(result.computed)} of {n} points "
+          f"computed now)")
+    print(f"  ok {result.count('ok')}, diverged {result.count('diverged')}, "
+          f"failed {result.count('failed')}, missing {len(result.missing)}")
+    print(f"  table: {result.out_dir / 'summary.csv'}")
+    for p in result.points:
+        if p["status"] == "failed":
+            print(f"  point {p['index']} failed: {p['reason']}", file=sys.stderr)
+    if result.points:
+        for report in write_sweep_report(result.out_dir):
+            print(f"  report: {report}")
+    return 1 if result.missing or result.count("failed") else 0
 
 
 def _parser() -> argparse.ArgumentParser:

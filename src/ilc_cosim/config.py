@@ -73,7 +73,7 @@ class PlantConfig:
         With ``align_start`` on a third-party FMU: the start-value variables of
         ``outputs`` followed by those of ``velocities``.
     isolated : bool
-        Run the FMU in a worker process (:class:`~ilc_cosim.fmu.isolated.IsolatedFmuPlant`):
+        Run the FMU in a worker process (:class:`~ilc_cosim.master.isolated.IsolatedFmuPlant`):
         a crash or a hang of the FMU ends that law's run with a reason instead of
         killing the master. FMU backends only.
     timeout : float

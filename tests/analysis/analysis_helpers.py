@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from plants import LinearPlant  # noqa: F401  (re-exported for the analysis tests)
+from linear_plants import LinearPlant  # noqa: F401  (re-exported for the analysis tests)
 
 from ilc_cosim.analysis import LinearisedTrajectory
 from ilc_cosim.config import ExperimentConfig, PlantConfig, StopConfig, TrialConfig

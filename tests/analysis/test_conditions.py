@@ -13,8 +13,8 @@ from analysis_helpers import (
 )
 
 from ilc_cosim.analysis import IlcOperator, gain_matrices, largest_singular_value
-from ilc_cosim.experiment import run_experiment
 from ilc_cosim.learning import FixedGains, LearningLaw
+from ilc_cosim.master.experiment import run_experiment
 
 
 def scalar_operator(g: float, gamma: float, n_steps: int, lead: int = 1) -> IlcOperator:

@@ -34,17 +34,17 @@ from ilc_cosim.analysis import (
 )
 from ilc_cosim.config import parse_experiment
 from ilc_cosim.exceptions import FmuError
-from ilc_cosim.experiment import run_experiment
+from ilc_cosim.master.experiment import run_experiment
 from ilc_cosim.model import load_builtin_model
 
 MODEL = load_builtin_model("robot3r")
-THIRDPARTY = Path(__file__).parents[1] / "fmu" / "thirdparty"
+THIRDPARTY = Path(__file__).parents[1] / "data" / "thirdparty"
 DT, N = 1e-3, 40
 
 
 @pytest.fixture(scope="module")
 def robot_fmu() -> Path:
-    from ilc_cosim.fmu import ensure_fmu
+    from ilc_cosim.export import ensure_fmu
 
     if shutil.which("cc") is None and shutil.which("gcc") is None:
         pytest.skip("no C compiler")
@@ -53,7 +53,7 @@ def robot_fmu() -> Path:
 
 @pytest.fixture(scope="module")
 def mass_spring_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The hand-written third-party MassSpring FMU (as in tests/fmu/conftest.py)."""
+    """The hand-written third-party MassSpring FMU (as in tests/conftest.py)."""
     import fmpy
 
     cc = shutil.which("cc") or shutil.which("gcc")
@@ -83,7 +83,7 @@ def exact_robot(u: np.ndarray, dt: float = DT):
 
 
 def robot_plant(path: Path):
-    from ilc_cosim.fmu import FmuPlant
+    from ilc_cosim.plants import FmuPlant
 
     return FmuPlant(path, inputs=MODEL.input_names, outputs=MODEL.state_names)
 
@@ -108,7 +108,7 @@ def test_identified_lifted_plant_matches_exact_casadi(robot_fmu, method) -> None
 
 
 def test_auto_method_and_state_refused_without_state_access(mass_spring_fmu) -> None:
-    from ilc_cosim.fmu import FmuPlant
+    from ilc_cosim.plants import FmuPlant
 
     with FmuPlant(mass_spring_fmu, inputs=["F"], outputs=["pos"]) as fp:
         _, info = identify_lifted_plant(fp, np.zeros((5, 1)), 0.01)
@@ -192,7 +192,7 @@ def mass_spring_config(fmu: Path, law: dict, velocities: list[str], duration: fl
 
 
 def test_pulse_identification_recovers_mass_spring_markov_parameters(mass_spring_fmu) -> None:
-    from ilc_cosim.fmu import FmuPlant
+    from ilc_cosim.plants import FmuPlant
 
     n, dt = 30, 0.01
     markov = mass_spring_markov(n, dt)
@@ -241,13 +241,13 @@ def test_report_predicts_the_masters_contraction_on_mass_spring(
 
 
 def _operator(cfg, n: int) -> np.ndarray:
-    from ilc_cosim.analysis.conditions import _zero_error_gains
     from ilc_cosim.analysis.dense import finite_difference_rates
     from ilc_cosim.analysis.fmu_linearise import identify_experiment
+    from ilc_cosim.analysis.verdict import zero_error_gains
 
     law = cfg.laws[0]
     g, _ = identify_experiment(cfg)
-    kp, kd = _zero_error_gains(law, 1)
+    kp, kd = zero_error_gains(law, 1)
     if not cfg.plant.velocities and kd[0] != 0:
         g = finite_difference_rates(g, 1, cfg.trial.step)
     k = gain_matrices(kp, kd if g.shape[0] == 2 * n else None, n + 1)

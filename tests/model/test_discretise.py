@@ -8,7 +8,7 @@ import pytest
 from casadi_models.robot3r import build_model
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.model.discretise import rk4_substep, step_function, step_jacobian_function
-from ilc_cosim.plant import CasadiPlant
+from ilc_cosim.plants.casadi_plant import CasadiPlant
 
 X0 = np.array([0.3, -0.5, 0.8, 0.5, -1.0, 1.0])
 U0 = np.array([3.0, -2.0, 1.0])

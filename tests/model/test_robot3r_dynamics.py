@@ -17,7 +17,7 @@ import pytest
 from casadi_models.robot3r import PARAMETERS, build_model, energy_function
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.model.discretise import step_function
-from ilc_cosim.plant import CasadiPlant
+from ilc_cosim.plants.casadi_plant import CasadiPlant
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from newton_euler import inverse_dynamics, static_torque_stretched  # noqa: E402

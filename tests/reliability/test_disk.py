@@ -15,7 +15,7 @@ import pytest
 
 from ilc_cosim.cli import main
 from ilc_cosim.config import paper_toml_text
-from ilc_cosim.io import load_run
+from ilc_cosim.results.run_store import load_run
 
 SMALL = (paper_toml_text()
          .replace('backend = "fmu"', 'backend = "casadi"')
@@ -88,7 +88,7 @@ def test_second_run_into_the_same_directory_refuses(small_toml, tmp_path, capsys
 
 def test_overwrite_swaps_atomically(small_toml, tmp_path, monkeypatch) -> None:
     """The replacement goes through the atomic exchange: no moment without a run."""
-    import ilc_cosim.io as io
+    import ilc_cosim.results.run_store as io
 
     out = tmp_path / "run"
     argv = ["run", str(small_toml), "--out", str(out), "--no-report", "--no-analysis", "--quiet"]

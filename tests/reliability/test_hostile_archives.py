@@ -12,8 +12,8 @@ import pytest
 from fmu_testing import zip_fmu
 
 from ilc_cosim.exceptions import FmuError
-from ilc_cosim.fmu import FmuPlant, archive
-from ilc_cosim.fmu.archive import ArchiveLimits, check_model_description, safe_extract
+from ilc_cosim.plants import FmuPlant, archive
+from ilc_cosim.plants.archive import ArchiveLimits, check_model_description, safe_extract
 
 
 def _extracted() -> set[str]:

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ilc_cosim.fmu import FmuPlant
 from ilc_cosim.learning import FixedGains, LearningLaw
-from ilc_cosim.trial import TrialRunner
+from ilc_cosim.master.trial import TrialRunner
+from ilc_cosim.plants import FmuPlant
 
 IO = {"inputs": ["tau1", "tau2", "tau3"], "outputs": ["q1", "q2", "q3", "qd1", "qd2", "qd3"]}
 
@@ -78,7 +78,7 @@ def test_fmu_plant_open_close_cycles_leak_no_fd_or_temp_dir(build_robot3r_fmu, p
 
 
 def test_isolated_open_close_cycles_leak_nothing(build_robot3r_fmu, private_tmp) -> None:
-    from ilc_cosim.fmu.isolated import IsolatedFmuPlant
+    from ilc_cosim.master.isolated import IsolatedFmuPlant
 
     path = build_robot3r_fmu()
     with IsolatedFmuPlant(path, **IO, timeout=60):  # starts multiprocessing's helper once

@@ -13,8 +13,8 @@ from conftest import misbehave_experiment
 
 from ilc_cosim.config import parse_experiment
 from ilc_cosim.exceptions import FmuError
-from ilc_cosim.experiment import run_experiment
-from ilc_cosim.io import load_run, save_run
+from ilc_cosim.master.experiment import run_experiment
+from ilc_cosim.results.run_store import load_run, save_run
 
 
 def _run(fmu: Path, mode: str, **kw):
@@ -89,7 +89,7 @@ def test_hang_in_isolated_mode_times_out_and_kills_the_worker(misbehave_fmu) -> 
 
 
 def test_per_step_protocol_reports_a_crash(misbehave_fmu) -> None:
-    from ilc_cosim.fmu.isolated import IsolatedFmuPlant
+    from ilc_cosim.master.isolated import IsolatedFmuPlant
 
     with IsolatedFmuPlant(misbehave_fmu, inputs=["u"], outputs=["y", "v"],
                           parameters={"mode": 4, "fail_at": 0.002}, timeout=10) as plant:
@@ -106,7 +106,7 @@ def test_per_step_protocol_reports_a_crash(misbehave_fmu) -> None:
 
 
 def test_isolated_load_error_is_the_workers_message(misbehave_fmu) -> None:
-    from ilc_cosim.fmu.isolated import IsolatedFmuPlant
+    from ilc_cosim.master.isolated import IsolatedFmuPlant
 
     with pytest.raises(FmuError, match="no variable named 'nope'"):
         IsolatedFmuPlant(misbehave_fmu, inputs=["nope"], outputs=["y"])
@@ -116,7 +116,7 @@ def test_isolated_load_error_is_the_workers_message(misbehave_fmu) -> None:
 def test_input_beyond_declared_limits_is_clipped_with_a_warning(
     limited_fmu, misbehave_fmu
 ) -> None:
-    from ilc_cosim.trial import InputLimitWarning
+    from ilc_cosim.master.trial import InputLimitWarning
 
     free = _run(misbehave_fmu, "none", iterations=3)
     assert np.max(np.abs(free.laws[0].trials[-1].u)) > 0.5  # the law wants more

@@ -14,9 +14,9 @@ import pytest
 from ilc_cosim.cli import main
 from ilc_cosim.config import TrialConfig, paper_experiment, paper_toml_text
 from ilc_cosim.exceptions import ConfigError
-from ilc_cosim.experiment import run_experiment
-from ilc_cosim.io import save_run
+from ilc_cosim.master.experiment import run_experiment
 from ilc_cosim.reference import Reference
+from ilc_cosim.results.run_store import save_run
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,8 @@ def test_align_start_aligns_rates_without_velocity_outputs() -> None:
 
 def test_fmu_states_can_be_freed(tmp_path: Path) -> None:
     from ilc_cosim.exceptions import FmuError
-    from ilc_cosim.fmu import FmuPlant, ensure_fmu
+    from ilc_cosim.export import ensure_fmu
+    from ilc_cosim.plants import FmuPlant
 
     path = ensure_fmu("robot3r")
     with FmuPlant(path, inputs=["tau1", "tau2", "tau3"], outputs=["q1"]) as plant:

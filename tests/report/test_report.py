@@ -12,10 +12,10 @@ import pytest
 
 from ilc_cosim.config import paper_experiment
 from ilc_cosim.exceptions import InitialConditionWarning
-from ilc_cosim.experiment import run_experiment
-from ilc_cosim.io import load_run, save_run
-from ilc_cosim.regression import check_baseline
+from ilc_cosim.master.experiment import run_experiment
 from ilc_cosim.report import FIGURE_TITLES, write_report
+from ilc_cosim.results.regression import check_baseline
+from ilc_cosim.results.run_store import load_run, save_run
 
 BASELINE = Path(__file__).parents[1] / "data" / "baselines" / "paper"
 

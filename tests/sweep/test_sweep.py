@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ilc_cosim.exceptions import ConfigError
+from ilc_cosim.report.sweep_section import sweep_report_section
 from ilc_cosim.sweep import (
     NoisyPlant,
     build_plan,
@@ -18,7 +19,6 @@ from ilc_cosim.sweep import (
     parse_sweep,
     run_point,
     run_sweep,
-    sweep_report_section,
 )
 
 HEADER = """
@@ -85,7 +85,7 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory, build_robot3r_fmu) -> Path
     worker processes inherit ``ILC_COSIM_FMU_DIR`` and find it there."""
     import shutil
 
-    from ilc_cosim.fmu import fmu_file_name
+    from ilc_cosim.export import fmu_file_name
 
     root = tmp_path_factory.mktemp("sweep_fmus")
     shutil.copy(build_robot3r_fmu(2, 1), root / fmu_file_name("Robot3R", 2, 1))
@@ -286,8 +286,6 @@ def test_local_pool_and_dask_cluster_match_serial(tmp_path: Path, fmu_dir) -> No
 
 
 def test_cli_entry(tmp_path: Path, fmu_dir, capsys) -> None:
-    from ilc_cosim.sweep import run_sweep_cli
-
     path = write(tmp_path, HEADER.format(seed=1) + GRID.split("[[vary]]")[0] + """
 [[vary]]
 kind = "grid"
@@ -304,5 +302,5 @@ values = [1.0]
     assert "Sweep outcome" in html and "data:image/png;base64," in html
     assert (tmp_path / "o" / "report.pdf").stat().st_size > 1000
     bad = write(tmp_path, "base = 3\n", "bad.toml")
-    assert run_sweep_cli(bad, out=tmp_path / "b", quiet=True) == 2
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "b"), "--quiet"]) == 2
     assert "bad.toml" in capsys.readouterr().err

@@ -7,11 +7,9 @@ FMU without a symbolic model, ``identify_lifted_plant`` / ``linearise_fmu_along`
 the FMU alone.
 """
 
+from ilc_cosim.analysis.analyze import analyze_experiment
 from ilc_cosim.analysis.conditions import (
-    ConvergenceReport,
     LinearisedExperiment,
-    WorstCase,
-    analyze_experiment,
     analyze_law,
     linearise_experiment,
     operator_for,
@@ -48,6 +46,7 @@ from ilc_cosim.analysis.linearise import (
     simulate_inputs,
 )
 from ilc_cosim.analysis.operators import IlcOperator, gain_matrices
+from ilc_cosim.analysis.verdict import ConvergenceReport, WorstCase
 from ilc_cosim.analysis.writer import format_table, write_analysis
 
 __all__ = [

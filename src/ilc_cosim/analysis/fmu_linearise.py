@@ -38,6 +38,7 @@ import scipy.linalg as sla
 from ilc_cosim.analysis.dense import dense_trial_operator, finite_difference_rates
 from ilc_cosim.analysis.linearise import LinearisedTrajectory
 from ilc_cosim.analysis.operators import gain_matrices
+from ilc_cosim.analysis.verdict import ConvergenceReport, assumptions_of, zero_error_gains
 from ilc_cosim.config import ExperimentConfig
 from ilc_cosim.exceptions import ConfigError, FmuError, ModelError
 from ilc_cosim.learning.law import LearningLaw
@@ -346,7 +347,7 @@ def identify_experiment(
     The rows of ``G`` are the tracked outputs, then their velocity outputs (if mapped);
     the plant is opened as in a run (parameters, start values, ``align_start``).
     """
-    from ilc_cosim.plant_factory import open_plant
+    from ilc_cosim.master.plant_setup import open_plant
 
     pc = config.plant
     if fmu_path is not None:
@@ -400,8 +401,6 @@ def analyze_fmu_law(
     -------
     ConvergenceReport
     """
-    from ilc_cosim.analysis.conditions import ConvergenceReport, _assumptions, _zero_error_gains
-
     pc = config.plant
     if fmu_path is not None:
         pc = dataclasses.replace(pc, fmu=str(fmu_path), model=None)
@@ -409,7 +408,7 @@ def analyze_fmu_law(
     n_full = int(round(config.trial.duration / dt))
     n = min(n_full, int(max_samples))
     nout, has_vel = len(pc.outputs), bool(pc.velocities)
-    kp, kd = _zero_error_gains(law, nout)
+    kp, kd = zero_error_gains(law, nout)
     fd_rates = not has_vel and np.any(kd != 0)
     if identified is None:
         g, info = identify_experiment(config, fmu_path=fmu_path, u_nominal=u_nominal,
@@ -437,7 +436,7 @@ def analyze_fmu_law(
     radii = np.max(np.abs(np.linalg.eigvals(blocks)), axis=1)
     rho = float(np.max(radii))
     norm = float(np.linalg.norm(t_mat, 2))
-    assumptions = _assumptions(law, None)
+    assumptions = assumptions_of(law)
     assumptions[0] = ("linear: the plant is replaced by its lifted plant identified by central "
                       "differences about the nominal input (valid near it)")
     assumptions.append(

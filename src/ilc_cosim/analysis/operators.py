@@ -1,6 +1,6 @@
 """Trial-to-trial error-propagation operators of PD-type ILC on a linearised plant.
 
-Derivation (sampled-data convention of :mod:`ilc_cosim.trial`). Linearise the sampled
+Derivation (sampled-data convention of :mod:`ilc_cosim.master.trial`). Linearise the sampled
 plant ``x_{k+1} = A_k x_k + B_k u_k``; the learning signal is ``z_k = [e_k; de_k] =
 rd_k - C_k x_k`` (``C`` = position rows then velocity rows; positions only for a P-type law
 without velocity outputs) and the law's incremental gain is ``K_k = [Kp_k, Kd_k]``.

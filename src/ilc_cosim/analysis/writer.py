@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ilc_cosim.analysis.conditions import ConvergenceReport
+from ilc_cosim.analysis.verdict import ConvergenceReport
 from ilc_cosim.atomic import atomic_path, atomic_write_text
 
 __all__ = ["write_analysis", "format_table", "analysis_figure"]

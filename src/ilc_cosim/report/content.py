@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ilc_cosim.io import RunData
+from ilc_cosim.results.run_store import RunData
 
 __all__ = ["ReportContent", "report_content"]
 

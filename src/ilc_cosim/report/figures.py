@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ilc_cosim.atomic import atomic_path
-from ilc_cosim.io import RunData
+from ilc_cosim.results.run_store import RunData
 
 __all__ = ["paper_figures", "FIGURE_TITLES"]
 

@@ -9,9 +9,10 @@ from pathlib import Path
 
 from ilc_cosim.atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ilc_cosim.exceptions import ConfigError
-from ilc_cosim.io import RunData
 from ilc_cosim.report.content import ReportContent, report_content
 from ilc_cosim.report.figures import FIGURE_TITLES, paper_figures
+from ilc_cosim.report.sweep_section import sweep_report_section
+from ilc_cosim.results.run_store import RunData
 
 __all__ = ["write_report", "write_sweep_report", "render_html", "render_pdf"]
 
@@ -135,9 +136,7 @@ def write_sweep_report(
     sweep_dir: str | Path, *, formats: Sequence[str] = ("html", "pdf")
 ) -> list[Path]:
     """Write ``report.html`` / ``report.pdf`` of a sweep directory (its summary tables and
-    figures, see :func:`ilc_cosim.sweep.sweep_report_section`) into that directory."""
-    from ilc_cosim.sweep import sweep_report_section
-
+    figures, see :func:`~ilc_cosim.report.sweep_section.sweep_report_section`) into it."""
     out = Path(sweep_dir)
     tables, figure_paths = sweep_report_section(out)
     content = ReportContent(

@@ -5,13 +5,13 @@ process pool by default, Dask distributed with ``executor="dask"`` or a ``schedu
 address), writes one JSON per point as it finishes, and a summary table and figures.
 """
 
-from ilc_cosim.sweep.execute import EXECUTORS, SweepResult, run_sweep, run_sweep_cli
+from ilc_cosim.sweep.execute import EXECUTORS, SweepResult, run_sweep
 from ilc_cosim.sweep.noise import NoisyPlant
 from ilc_cosim.sweep.point import run_point
 from ilc_cosim.sweep.sampling import SweepPlan, build_plan
 from ilc_cosim.sweep.spec import SweepSpec, VaryEntry, load_sweep, parse_sweep
 from ilc_cosim.sweep.store import SweepStore, load_points
-from ilc_cosim.sweep.summary import summary_table, sweep_report_section, write_summary
+from ilc_cosim.sweep.summary import summary_table, write_summary
 
 __all__ = [
     "EXECUTORS",
@@ -27,8 +27,6 @@ __all__ = [
     "parse_sweep",
     "run_point",
     "run_sweep",
-    "run_sweep_cli",
     "summary_table",
-    "sweep_report_section",
     "write_summary",
 ]

@@ -11,8 +11,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
-import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -24,7 +23,7 @@ from ilc_cosim.sweep.sampling import SweepPlan, build_plan
 from ilc_cosim.sweep.spec import SweepSpec, load_sweep
 from ilc_cosim.sweep.store import SweepStore, load_points
 
-__all__ = ["SweepResult", "run_sweep", "run_sweep_cli", "EXECUTORS"]
+__all__ = ["SweepResult", "run_sweep", "EXECUTORS"]
 
 EXECUTORS = ("local", "dask", "serial")
 Sink = Callable[[dict], None]
@@ -65,7 +64,7 @@ class SweepResult:
 def _prepare(plan: SweepPlan) -> None:
     plant = plan.config.plant
     if plant.fmu is None and plant.backend == "fmu":
-        from ilc_cosim.fmu import ensure_fmu
+        from ilc_cosim.export import ensure_fmu
 
         ensure_fmu(plant.model, fmi_version=plant.fmi_version, n_substeps=plant.n_substeps)
 
@@ -211,52 +210,3 @@ def _progress(total: int, name: str, quiet: bool):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=name, unit="point")
-
-
-def _print_lines(lines: Iterable[str]) -> None:
-    for line in lines:
-        print(line)
-
-
-def run_sweep_cli(
-    path: str | Path,
-    *,
-    executor: str | None = None,
-    scheduler: str | None = None,
-    workers: int | None = None,
-    out: Path | None = None,
-    quiet: bool = False,
-) -> int:
-    """``ilc-cosim sweep SWEEP.toml``: run a sweep and print where its results are.
-
-    Returns
-    -------
-    int
-        0 when every point has a result and none failed (diverged points are results);
-        1 when points failed or are missing; 2 for bad input (with a reason on stderr).
-    """
-    try:
-        spec = load_sweep(path)
-        out_dir = Path(out) if out is not None else Path("sweeps") / spec.name
-        result = run_sweep(spec, out_dir=out_dir, executor=executor or "local",
-                           workers=workers, scheduler=scheduler, quiet=quiet)
-    except IlcError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    n = len(result.points) + len(result.missing)
-    _print_lines([
-        f"sweep written to {result.out_dir} ({len(result.computed)} of {n} points computed "
-        f"now)",
-        f"  ok {result.count('ok')}, diverged {result.count('diverged')}, "
-        f"failed {result.count('failed')}, missing {len(result.missing)}",
-        f"  table: {result.out_dir / 'summary.csv'}",
-    ])
-    for p in result.points:
-        if p["status"] == "failed":
-            print(f"  point {p['index']} failed: {p['reason']}", file=sys.stderr)
-    if result.points:
-        from ilc_cosim.report import write_sweep_report
-
-        for report in write_sweep_report(result.out_dir):
-            print(f"  report: {report}")
-    return 1 if result.missing or result.count("failed") else 0

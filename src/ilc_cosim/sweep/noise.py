@@ -7,13 +7,13 @@ from collections.abc import Mapping
 import numpy as np
 
 from ilc_cosim.exceptions import ConfigError
-from ilc_cosim.plant import Plant
+from ilc_cosim.plants.protocol import Plant
 
 __all__ = ["NoisyPlant"]
 
 
 class NoisyPlant:
-    """Wrap a :class:`~ilc_cosim.plant.Plant`: ``read`` adds ``N(0, std_i^2)`` to output i.
+    """Wrap a :class:`~ilc_cosim.plants.Plant`: ``read`` adds ``N(0, std_i^2)`` to output i.
 
     The plant itself evolves without noise; only the measurement the master sees is
     noisy. The generator is seeded once and not reset between trials (each trial sees

@@ -50,8 +50,8 @@ def _law_record(lr: Any, tolerance: float | None) -> dict:
 
 def _run_laws(point: dict) -> dict[str, dict]:
     from ilc_cosim.config import parse_experiment
-    from ilc_cosim.experiment import run_experiment
-    from ilc_cosim.plant_factory import open_plant
+    from ilc_cosim.master.experiment import run_experiment
+    from ilc_cosim.master.plant_setup import open_plant
     from ilc_cosim.reference import time_grid
     from ilc_cosim.sweep.noise import NoisyPlant
 

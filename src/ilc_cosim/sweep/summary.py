@@ -23,12 +23,12 @@ import numpy as np
 from ilc_cosim.atomic import atomic_path, atomic_write_text
 from ilc_cosim.sweep.store import load_points
 
-__all__ = ["write_summary", "summary_table", "sweep_report_section"]
+__all__ = ["write_summary", "summary_table", "sweep_meta", "format_value", "SWEEP_FIGURES"]
 
-_FIGURES = ("final_error.png", "iterations_to_tolerance.png", "win_map.png")
+SWEEP_FIGURES = ("final_error.png", "iterations_to_tolerance.png", "win_map.png")
 
 
-def _meta(out_dir: Path) -> dict:
+def sweep_meta(out_dir: Path) -> dict:
     try:
         return json.loads((out_dir / "sweep.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -38,7 +38,7 @@ def _meta(out_dir: Path) -> dict:
 def summary_table(out_dir: str | Path) -> tuple[list[str], list[list[object]]]:
     """Header and rows of ``summary.csv`` (one row per point and law)."""
     out_dir = Path(out_dir)
-    meta = _meta(out_dir)
+    meta = sweep_meta(out_dir)
     points = [p for p in load_points(out_dir) if p.get("spec_hash") == meta.get("spec_hash")]
     labels = list(meta.get("labels", []))
     signals: list[str] = []
@@ -153,57 +153,28 @@ def write_summary(out_dir: str | Path) -> list[Path]:
     writer.writerows([["" if v is None else v for v in r] for r in rows])
     atomic_write_text(out_dir / "summary.csv", buf.getvalue())
     written = [out_dir / "summary.csv"]
-    meta = _meta(out_dir)
+    meta = sweep_meta(out_dir)
     labels = [lab for lab in meta.get("labels", []) if lab in header]
     laws = list(meta.get("laws", []))
     if not rows or not labels:
         return written
     written.append(_per_label_figure(header, rows, labels, laws, "final_max_tracked_error",
-                                     "final max |e| (tracked)", out_dir / _FIGURES[0]))
+                                     "final max |e| (tracked)", out_dir / SWEEP_FIGURES[0]))
     if meta.get("tolerance") is not None:
         written.append(_per_label_figure(header, rows, labels, laws, "iterations_to_tolerance",
-                                         "iterations to tolerance", out_dir / _FIGURES[1],
+                                         "iterations to tolerance", out_dir / SWEEP_FIGURES[1],
                                          log=False))
     pair = _laws_pair(laws)
     if pair is not None:
-        path = _win_map(header, rows, labels, pair, out_dir / _FIGURES[2])
+        path = _win_map(header, rows, labels, pair, out_dir / SWEEP_FIGURES[2])
         if path is not None:
             written.append(path)
     return written
 
 
-def _fmt(v: object) -> str:
+def format_value(v: object) -> str:
     if v is None or v == "":
         return "-"
     if isinstance(v, float):
         return f"{v:.3e}" if v and (abs(v) < 1e-2 or abs(v) >= 1e4) else f"{v:.4g}"
     return str(v)
-
-
-def sweep_report_section(out_dir: str | Path
-                         ) -> tuple[list[tuple[str, list[str], list[list[str]]]], list[Path]]:
-    """Tables and figure paths of a sweep, in the report's ``(title, header, rows)`` form.
-
-    Reads ``summary.csv`` and the figures (writing them from the point files if missing).
-    """
-    out_dir = Path(out_dir)
-    if not (out_dir / "summary.csv").exists():
-        write_summary(out_dir)
-    header, rows = summary_table(out_dir)
-    status_col = header.index("status")
-    counts: dict[str, int] = {}
-    seen = set()
-    for r in rows:
-        if r[0] not in seen:
-            seen.add(r[0])
-            counts[r[status_col]] = counts.get(r[status_col], 0) + 1
-    meta = _meta(out_dir)
-    tables = [
-        ("Sweep outcome", ["sweep", "points", "ok", "diverged", "failed", "seed"],
-         [[str(meta.get("name", out_dir.name)), str(meta.get("n_points", len(seen))),
-           *(str(counts.get(s, 0)) for s in ("ok", "diverged", "failed")),
-           str(meta.get("seed", "-"))]]),
-        ("Sweep points (per law)", header[:-1], [[_fmt(v) for v in r[:-1]] for r in rows]),
-    ]
-    figures = [out_dir / f for f in _FIGURES if (out_dir / f).exists()]
-    return tables, figures

@@ -1,0 +1,40 @@
+"""Convergence analysis of every law of an experiment: built-in models by exact
+linearisation, third-party FMUs by identification of their lifted plant."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ilc_cosim.analysis.conditions import analyze_law, linearise_experiment
+from ilc_cosim.analysis.fmu_linearise import analyze_fmu_law, identify_experiment
+from ilc_cosim.analysis.verdict import ConvergenceReport
+from ilc_cosim.config import ExperimentConfig
+
+__all__ = ["analyze_experiment"]
+
+
+def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[ConvergenceReport]:
+    """:func:`analyze_law` for every law of ``config``, sharing one linearisation.
+
+    Keyword options are passed to :func:`analyze_law` (``TypeError`` for unknown ones).
+    For a third-party FMU (``plant.fmu``) the lifted plant is identified instead
+    (:func:`~ilc_cosim.analysis.fmu_linearise.analyze_fmu_law`, first ``max_samples``
+    steps); its options are ``max_samples``, ``method``, ``eps``, ``u_nominal``.
+    """
+    fmu_options = {"max_samples", "method", "eps", "u_nominal"}
+    allowed = ({"norm_tol", "worst_case_duration", "grid", "n_frozen"}
+               if config.plant.fmu is None else fmu_options)
+    unknown = set(options) - allowed
+    if unknown:
+        raise TypeError(f"analyze_experiment: unexpected keyword(s) {sorted(unknown)}")
+    if config.plant.fmu is not None:
+        # no symbolic model: one identified lifted plant shared by the laws (short trials)
+        identified = identify_experiment(config, **options)
+        return [analyze_fmu_law(config, law, identified=identified,
+                                u_nominal=options.get("u_nominal"),
+                                max_samples=options.get("max_samples", 300))
+                for law in config.laws]
+    le = linearise_experiment(config)
+    cache: dict = {}
+    return [analyze_law(config, law, linearised=le, _cache=cache, **options)
+            for law in config.laws]

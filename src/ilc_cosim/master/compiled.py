@@ -1,0 +1,183 @@
+"""Compile a CasADi Function to native code and call it on rows of numpy arrays.
+
+The trial loop evaluates the learning law's per-step part at every communication point.
+Evaluating a CasADi ``Function`` from Python costs tens of microseconds per call; the
+generated C code called through ``ctypes`` with pointers prepared in advance costs about
+a microsecond. Where no C compiler is available the evaluator falls back to the CasADi
+virtual machine (same results, slower) and says so once.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import tempfile
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ilc_cosim.exceptions import BuildError, IlcWarning
+from ilc_cosim.export.build import find_compiler
+
+__all__ = ["RowEvaluator", "compile_function", "compile_c", "generate_c", "cache_dir"]
+
+
+def cache_dir() -> Path:
+    """Directory for compiled artefacts: ``$ILC_COSIM_CACHE`` or ``~/.cache/ilc-cosim``."""
+    root = os.environ.get("ILC_COSIM_CACHE")
+    path = Path(root) if root else Path.home() / ".cache" / "ilc-cosim"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def generate_c(fun: ca.Function) -> str:
+    """C source of ``fun`` from CasADi's code generator (``casadi_int`` is ``long``)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{fun.name()}.c", {"with_header": False, "casadi_int": "long"})
+        gen.add(fun)
+        return Path(gen.generate(tmp + os.sep)).read_text()
+
+
+def compile_c(
+    name: str,
+    files: dict[str, str],
+    main: str,
+    *,
+    flags: Sequence[str] = (),
+    directory: Path | None = None,
+) -> Path:
+    """Compile ``files[main]`` (which may ``#include`` the other ``files``) to a shared
+    library, cached under ``directory`` (default ``cache_dir()/functions``) by a hash of
+    the sources, flags and compiler, and written atomically.
+
+    Raises
+    ------
+    BuildError
+        If no C compiler is found or compilation fails (the message holds its output).
+    """
+    compiler = find_compiler()
+    directory = directory or cache_dir() / "functions"
+    directory.mkdir(parents=True, exist_ok=True)
+    digest = hashlib.sha256(compiler.encode() + "\0".join(flags).encode())
+    for fname in sorted(files):
+        digest.update(fname.encode() + b"\0" + files[fname].encode() + b"\0")
+    target = directory / f"{name}_{digest.hexdigest()[:16]}.so"
+    if target.exists():
+        return target
+    with tempfile.TemporaryDirectory(dir=directory) as tmp:
+        for fname, text in files.items():
+            (Path(tmp) / fname).write_text(text)
+        tmp_lib = Path(tmp) / target.name
+        cmd = [compiler, "-O3", "-fPIC", "-shared", "-ffp-contract=off", *flags,
+               str(Path(tmp) / main), "-o", str(tmp_lib), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"compiling {name!r} failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
+        os.replace(tmp_lib, target)
+    return target
+
+
+def compile_function(fun: ca.Function, directory: Path | None = None) -> Path:
+    """Generate C for ``fun``, compile it into a shared library and return its path."""
+    name = fun.name()
+    return compile_c(name, {f"{name}.c": generate_c(fun)}, f"{name}.c", directory=directory)
+
+
+class RowEvaluator:
+    """Evaluate a CasADi Function on row ``k`` of preallocated 2-D arrays, in place.
+
+    Each Function input ``i`` reads ``inputs[i][k]`` and each output ``j`` writes
+    ``outputs[j][k]`` (rows of C-contiguous float64 arrays whose row length equals the
+    Function's input/output size). Arrays may also be 1-D (a single row, any ``k``).
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        Dense-input, dense-output function.
+    inputs, outputs : sequence of ndarray
+        Buffers, bound once; the evaluator keeps references to them.
+    compiled : bool
+        Try to compile ``fun`` to C; on failure fall back to CasADi with a one-line notice.
+    """
+
+    def __init__(
+        self,
+        fun: ca.Function,
+        inputs: Sequence[np.ndarray],
+        outputs: Sequence[np.ndarray],
+        *,
+        compiled: bool = True,
+    ) -> None:
+        if len(inputs) != fun.n_in() or len(outputs) != fun.n_out():
+            raise ValueError(
+                f"{fun.name()}: expected {fun.n_in()} inputs and {fun.n_out()} outputs, "
+                f"got {len(inputs)} and {len(outputs)}"
+            )
+        for kind, arrays, sizes in (
+            ("input", inputs, [fun.numel_in(i) for i in range(fun.n_in())]),
+            ("output", outputs, [fun.numel_out(i) for i in range(fun.n_out())]),
+        ):
+            for i, (a, size) in enumerate(zip(arrays, sizes, strict=True)):
+                if a.dtype != np.float64 or not a.flags.c_contiguous or a.shape[-1] != size:
+                    raise ValueError(
+                        f"{fun.name()}: {kind} {i} must be C-contiguous float64 with rows "
+                        f"of {size}, got {a.dtype} {a.shape}"
+                    )
+        self.fun = fun
+        self._inputs = list(inputs)
+        self._outputs = list(outputs)
+        self._lib = None
+        self.compiled = False
+        if compiled:
+            try:
+                self._bind_native(compile_function(fun))
+                self.compiled = True
+            except BuildError as exc:
+                first = str(exc).splitlines()[0]
+                warnings.warn(
+                    f"{fun.name()}: using the CasADi interpreter ({first})", IlcWarning,
+                    stacklevel=2,
+                )
+
+    def _bind_native(self, lib_path: Path) -> None:
+        lib = ctypes.CDLL(str(lib_path))
+        name = self.fun.name()
+        sz_arg, sz_res = ctypes.c_long(), ctypes.c_long()
+        sz_iw, sz_w = ctypes.c_long(), ctypes.c_long()
+        getattr(lib, f"{name}_work")(
+            ctypes.byref(sz_arg), ctypes.byref(sz_res), ctypes.byref(sz_iw), ctypes.byref(sz_w)
+        )
+        self._arg = (ctypes.c_void_p * max(sz_arg.value, 1))()
+        self._res = (ctypes.c_void_p * max(sz_res.value, 1))()
+        self._iw = (ctypes.c_long * max(sz_iw.value, 1))()
+        self._w = (ctypes.c_double * max(sz_w.value, 1))()
+        self._fn = getattr(lib, name)
+        self._fn.restype = ctypes.c_int
+        self._lib = lib
+        self._in_base = [(a.ctypes.data, a.strides[0] if a.ndim == 2 else 0)
+                         for a in self._inputs]
+        self._out_base = [(a.ctypes.data, a.strides[0] if a.ndim == 2 else 0)
+                          for a in self._outputs]
+        self._args = (self._arg, self._res, self._iw, self._w, 0)
+
+    def __call__(self, k: int) -> None:
+        """Evaluate on row ``k`` of every bound array."""
+        if self._lib is not None:
+            arg, res = self._arg, self._res
+            for i, (base, stride) in enumerate(self._in_base):
+                arg[i] = base + k * stride
+            for j, (base, stride) in enumerate(self._out_base):
+                res[j] = base + k * stride
+            if self._fn(*self._args):
+                raise RuntimeError(f"{self.fun.name()}: evaluation failed at row {k}")
+            return
+        rows = [a[k] if a.ndim == 2 else a for a in self._inputs]
+        values = self.fun.call(rows)
+        for out, val in zip(self._outputs, values, strict=True):
+            target = out[k] if out.ndim == 2 else out
+            target[:] = np.asarray(val).ravel()

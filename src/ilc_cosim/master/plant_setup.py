@@ -1,0 +1,115 @@
+"""Open the plant an experiment asks for: the built-in model (as FMU or CasADi) or any FMU."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ilc_cosim.config import PlantConfig
+from ilc_cosim.exceptions import ConfigError
+from ilc_cosim.plants.casadi_plant import CasadiPlant
+from ilc_cosim.plants.protocol import Plant
+
+__all__ = ["PlantHandle", "open_plant", "start_values"]
+
+
+@dataclass
+class PlantHandle:
+    """An open plant and a description of what it is (for run.json and reports)."""
+
+    plant: Plant
+    info: dict = field(default_factory=dict)
+
+
+def start_values(
+    cfg: PlantConfig,
+    r0: np.ndarray | None,
+    rd0: np.ndarray | None,
+    velocity_of: Mapping[str, str] | None = None,
+) -> dict[str, float]:
+    """Start values by *state* name (built-in model) or variable name (FMU).
+
+    With ``align_start`` the tracked outputs and their rates start on the reference
+    ``r0``, ``rd0`` at t = 0. For the built-in model the rates are aligned through the
+    model's ``velocity_of`` even when no velocity outputs are mapped.
+    """
+    values = dict(cfg.start)
+    if not cfg.align_start:
+        return values
+    if r0 is None or rd0 is None:
+        raise ConfigError("plant.align_start needs the reference at t = 0")
+    if cfg.fmu is not None:
+        names = cfg.start_variables
+        given = list(r0) + (list(rd0) if cfg.velocities else [])
+    else:
+        rates = tuple(cfg.velocities) or tuple(
+            (velocity_of or {}).get(o, "") for o in cfg.outputs)
+        if not all(rates):
+            raise ConfigError(
+                "plant.align_start: the model has no rate state for every tracked output "
+                f"({', '.join(cfg.outputs)}); map plant.velocities or start the plant by hand"
+            )
+        names = tuple(cfg.outputs) + rates
+        given = list(r0) + list(rd0)
+    values.update({n: float(v) for n, v in zip(names, given, strict=False)})
+    return values
+
+
+@contextmanager
+def open_plant(
+    cfg: PlantConfig, *, r0: np.ndarray | None = None, rd0: np.ndarray | None = None
+) -> Iterator[PlantHandle]:
+    """Open the plant of ``cfg`` with its outputs in ``cfg.output_order``; close it after.
+
+    With ``cfg.isolated`` the FMU runs in a worker process
+    (:class:`~ilc_cosim.master.isolated.IsolatedFmuPlant`, ``cfg.timeout`` s per trial).
+    """
+    from ilc_cosim.model import load_builtin_model
+
+    model = load_builtin_model(cfg.model) if cfg.fmu is None else None
+    start = start_values(cfg, r0, rd0, model.velocity_of if model is not None else None)
+    if model is not None:
+        unknown = [s for s in start if s not in model.state_names]
+        if unknown:
+            raise ConfigError(
+                f"plant.start: {unknown[0]!r} is not a state of model {model.name!r} "
+                f"(states: {', '.join(model.state_names)})"
+            )
+    velocity_of = dict(zip(cfg.outputs, cfg.velocities, strict=False))
+    if model is not None and cfg.backend == "casadi":
+        plant = CasadiPlant(
+            model, parameters=cfg.parameters, initial_state=start,
+            n_substeps=cfg.n_substeps, inputs=cfg.inputs, outputs=cfg.output_order,
+        )
+        info = {"kind": "casadi", "model": model.name, "n_substeps": cfg.n_substeps}
+    else:
+        from ilc_cosim.export import ensure_fmu
+        from ilc_cosim.plants import FmuPlant
+
+        if model is not None:
+            path = ensure_fmu(cfg.model, fmi_version=cfg.fmi_version, n_substeps=cfg.n_substeps)
+            start = {f"{k}_0": v for k, v in start.items()}
+        else:
+            path = cfg.fmu
+        kwargs = dict(inputs=cfg.inputs, outputs=cfg.output_order, velocity_of=velocity_of,
+                      parameters=cfg.parameters, start_values=start)
+        if cfg.isolated:
+            from ilc_cosim.master.isolated import IsolatedFmuPlant
+
+            plant = IsolatedFmuPlant(path, timeout=cfg.timeout, **kwargs)
+        else:
+            plant = FmuPlant(path, **kwargs)
+        info = {
+            "kind": "fmu", "model": plant.model_name, "fmu": str(path),
+            "fmi_version": plant.fmi_version, "sha256": plant.checksum,
+            "n_substeps": cfg.n_substeps if cfg.fmu is None else None,
+        }
+        if cfg.isolated:
+            info.update(isolated=True, timeout=cfg.timeout)
+    try:
+        yield PlantHandle(plant, info)
+    finally:
+        plant.close()

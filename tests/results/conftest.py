@@ -1,0 +1,101 @@
+"""Fixtures of the regression tests: a tiny real experiment and its run directory.
+
+The scalar plant y(t+1) = g u(t) under P-type ILC (two laws, six iterations) runs in
+milliseconds, so every test gets real curves without a robot model or an FMU.
+"""
+
+from __future__ import annotations
+
+import csv
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from linear_plants import ScalarDelayPlant
+
+from ilc_cosim.config import ExperimentConfig, PlantConfig, StopConfig, TrialConfig
+from ilc_cosim.learning import FixedGains, LearningLaw
+from ilc_cosim.master.experiment import ExperimentResult, run_experiment
+from ilc_cosim.reference import Reference
+from ilc_cosim.results.pytest_plugin import ilc_regression  # noqa: F401  (the plugin's fixture)
+from ilc_cosim.results.run_store import RunData, load_run, save_run
+
+
+def tiny_config() -> ExperimentConfig:
+    return ExperimentConfig(
+        name="tiny",
+        plant=PlantConfig(model="robot3r", inputs=("u",), outputs=("y",), velocities=(),
+                          monitor=()),
+        trial=TrialConfig(duration=1.0, step=0.01),
+        reference=Reference(expressions={"y": "sin(2*pi*t)"}),
+        laws=(
+            LearningLaw("p", FixedGains(kp=0.5, kd=0.0), mode="previous", lead=1),
+            LearningLaw("fast", FixedGains(kp=0.9, kd=0.0), mode="previous", lead=1),
+        ),
+        iterations=6,
+        stop=StopConfig(divergence_factor=1e12),
+    )
+
+
+@pytest.fixture(scope="session")
+def tiny_result() -> ExperimentResult:
+    return run_experiment(tiny_config(), quiet=True, plant=ScalarDelayPlant(1.0))
+
+
+@pytest.fixture(scope="session")
+def tiny_run_dir(tiny_result: ExperimentResult, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return save_run(tiny_result, tmp_path_factory.mktemp("runs") / "tiny")
+
+
+@pytest.fixture
+def tiny_run(tiny_run_dir: Path) -> RunData:
+    return load_run(tiny_run_dir)
+
+
+def scale_metrics(
+    metrics: list[dict], factor: float, *, law: str | None = None, signal: str | None = None,
+    iteration: int | None = None, column: str | None = None,
+) -> list[dict]:
+    """Copies of ``metrics`` with the selected values multiplied by ``factor``."""
+    out = []
+    for row in metrics:
+        row = dict(row)
+        hit = all(sel is None or row[key] == sel
+                  for key, sel in (("law", law), ("signal", signal), ("iteration", iteration)))
+        if hit:
+            for col in ("max_abs_error", "rms_error"):
+                if column is None or col == column:
+                    row[col] *= factor
+        out.append(row)
+    return out
+
+
+@pytest.fixture
+def perturbed_run() -> Callable[..., RunData]:
+    """``(run, factor, **selection) -> RunData`` with selected metric values scaled."""
+
+    def make(run: RunData, factor: float, **selection) -> RunData:
+        return RunData(run.path, run.info, scale_metrics(run.metrics, factor, **selection),
+                       run.inputs)
+
+    return make
+
+
+@pytest.fixture
+def perturbed_run_dir(tmp_path: Path) -> Callable[..., Path]:
+    """``(run_dir, factor, **selection) -> Path``: a copy of the run on disk, scaled."""
+
+    def make(run_dir: Path, factor: float, **selection) -> Path:
+        dst = tmp_path / f"perturbed-{factor}"
+        shutil.copytree(run_dir, dst)
+        rows = scale_metrics(load_run(dst).metrics, factor, **selection)
+        header = ["law", "iteration", "signal", "max_abs_error", "rms_error"]
+        with (dst / "metrics.csv").open("w", newline="") as fh:
+            writer = csv.writer(fh, lineterminator="\n")
+            writer.writerow(header)
+            writer.writerows([[r[h] if isinstance(r[h], str | int) else repr(r[h])
+                               for h in header] for r in rows])
+        return dst
+
+    return make
