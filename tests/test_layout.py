@@ -22,7 +22,7 @@ STAGES = (
     ("export",),
     ("plants",),
     ("learning",),
-    ("config",),
+    ("config", "config_writer"),
     ("master",),
     ("results",),
     ("analysis",),

@@ -31,7 +31,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     save_run(result, out, overwrite=args.overwrite)
     print(f"run written to {out}")
     if not args.no_analysis and cfg.plant.fmu is None:
-        _analyze_into(cfg, out)
+        _analyze_into(cfg, out, result)
     for lr in result.laws:
         m = lr.metrics[-1]
         errs = ", ".join(f"{k} {v:.3e}" for k, v in m.max_abs_error.items())
@@ -52,19 +52,43 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _experiment(path: str | None):
-    from ilc_cosim.config import load_experiment, paper_experiment
+    from ilc_cosim.config import resolve_experiment
 
-    return load_experiment(path) if path else paper_experiment()
+    return resolve_experiment(path)
 
 
-def _analyze_into(cfg, out: Path) -> list:
+def _analyze_into(cfg, out: Path, result=None) -> list:
     from ilc_cosim.analysis import analyze_experiment, format_table, write_analysis
 
-    reports = analyze_experiment(cfg)
-    path = write_analysis(reports, out)
+    along = None
+    if result is not None:  # self-learning laws: also along their first recorded trial
+        along = {lr.law.name: (lr.trials[0].e, lr.trials[0].de) for lr in result.laws
+                 if lr.trials}
+    reports = analyze_experiment(cfg, along=along) if cfg.plant.fmu is None else \
+        analyze_experiment(cfg)
+    predictions = _predictions(cfg, result) if result is not None else None
+    path = write_analysis(reports, out, predictions=predictions)
     print(format_table(reports))
     print(f"analysis written to {path}")
     return reports
+
+
+def _predictions(cfg, result) -> dict | None:
+    """Predicted input changes per law, from the run's first change (built-in models)."""
+    if cfg.plant.fmu is not None:
+        return None
+    from ilc_cosim.analysis import linearise_experiment
+    from ilc_cosim.analysis.prediction import predicted_input_changes
+
+    le = linearise_experiment(cfg)
+    out = {}
+    for lr in result.laws:
+        if len(lr.trials) < 2:
+            continue
+        first = lr.trials[1].u_ff - lr.trials[0].u_ff
+        out[lr.law.name] = predicted_input_changes(le, lr.law, first,
+                                                   len(lr.metrics)).tolist()
+    return out
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
@@ -77,6 +101,31 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         print(f"error: convergence not guaranteed for {', '.join(bad)}", file=sys.stderr)
         return 1
     return 0
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from ilc_cosim.analysis.design import design_experiment
+    from ilc_cosim.atomic import atomic_write_text
+
+    cfg = _experiment(args.experiment)
+    out = Path(args.out) if args.out else Path(f"{cfg.name}-designed.toml")
+    if out.exists() and not args.overwrite:
+        raise FileExistsError(f"{out}: exists; pass --overwrite to replace it")
+    design = design_experiment(cfg, margin=args.margin, check_trials=args.check_trials,
+                               quiet=args.quiet)
+    for d in design.designs:
+        cut = "no filter" if d.cutoff is None else f"{d.cutoff:g} Hz"
+        print(f"  {d.law}: {cut} -- {d.reason}")
+        print(f"      lifted check: {d.verdict}, ||T||_2 {d.norm_bound:.4g}, rate "
+              f"{d.growth_rate:.4g}/trial, peak ||T^k|| {d.transient_peak:.3g}")
+        c = design.check.get(d.law)
+        if c:
+            print(f"      co-simulation, {c['trials']} trials: max|e| {c['first']:.3g} -> "
+                  f"{c['last']:.3g} ({'settled' if c['settled'] else 'not settled'}), "
+                  f"peak |u| {c['peak_input']:.4g}")
+    atomic_write_text(out, design.toml)
+    print(f"designed experiment written to {out} ({design.seconds:.1f} s)")
+    return 0 if all(d.feasible for d in design.designs) else 1
 
 
 def _cmd_build_fmu(args: argparse.Namespace) -> int:
@@ -163,7 +212,9 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run an experiment (default: the paper's)")
-    run.add_argument("experiment", nargs="?", help="experiment TOML file (default: paper)")
+    run.add_argument("experiment", nargs="?",
+                     help="experiment TOML file or built-in name: paper (default), "
+                          "paper-literal")
     run.add_argument("--out", help="run directory (default: runs/<name>)")
     run.add_argument("--report-dir", help="report directory (default: reports/<name>)")
     run.add_argument("--no-report", action="store_true", help="skip report generation")
@@ -175,11 +226,25 @@ def _parser() -> argparse.ArgumentParser:
     run.set_defaults(func=_cmd_run)
 
     analyze = sub.add_parser("analyze", help="convergence analysis of an experiment's laws")
-    analyze.add_argument("experiment", nargs="?", help="experiment TOML file (default: paper)")
+    analyze.add_argument("experiment", nargs="?",
+                         help="experiment TOML file or built-in name (default: paper)")
     analyze.add_argument("--out", help="run directory for analysis.json (default: runs/<name>)")
     analyze.add_argument("--strict", action="store_true",
                          help="exit 1 unless every law is guaranteed to converge")
     analyze.set_defaults(func=_cmd_analyze)
+
+    design = sub.add_parser(
+        "design", help="design each law's Q-filter so that learning contracts; write TOML")
+    design.add_argument("experiment", nargs="?",
+                        help="experiment TOML file or built-in name (default: paper)")
+    design.add_argument("--out", help="designed experiment file (default: <name>-designed.toml)")
+    design.add_argument("--margin", type=float, default=0.01,
+                        help="required contraction per trial at every frequency (default 0.01)")
+    design.add_argument("--check-trials", type=int, default=100,
+                        help="trials of the co-simulation check (0: none; default 100)")
+    design.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    design.add_argument("--quiet", action="store_true", help="no progress bar")
+    design.set_defaults(func=_cmd_design)
 
     build = sub.add_parser("build-fmu", help="generate and compile the built-in model's FMU")
     build.add_argument("--model", default="robot3r")

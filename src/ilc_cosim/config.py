@@ -17,6 +17,7 @@ from typing import Any
 
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.learning import FixedGains, LearningLaw, QFilter, SelfLearningGains
+from ilc_cosim.learning.gains import as_gain_tuple
 from ilc_cosim.reference import Reference, time_grid
 
 __all__ = [
@@ -29,6 +30,10 @@ __all__ = [
     "check_keys",
     "parse_experiment",
     "paper_experiment",
+    "paper_literal_experiment",
+    "builtin_experiment",
+    "resolve_experiment",
+    "BUILTIN_EXPERIMENTS",
     "PAPER_TOML",
 ]
 
@@ -79,6 +84,10 @@ class PlantConfig:
     timeout : float
         With ``isolated``: seconds a trial (or the FMU's loading) may take before the
         worker is killed and the trial fails.
+    input_limits : tuple of float or None
+        Actuator limits of the plant, ``|u_i| <= input_limits_i`` (input units, e.g.
+        N·m), one value for all inputs or one per input. The master clips the applied
+        input into them (and into limits the FMU declares itself, the tighter of the two).
     """
 
     model: str | None = "robot3r"
@@ -96,6 +105,7 @@ class PlantConfig:
     start_variables: tuple[str, ...] = ()
     isolated: bool = False
     timeout: float = 60.0
+    input_limits: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if (self.model is None) == (self.fmu is None):
@@ -128,6 +138,12 @@ class PlantConfig:
                 or not (math.isfinite(self.timeout) and self.timeout > 0)):
             raise ConfigError(f"plant.timeout: expected a number of seconds > 0, "
                               f"got {self.timeout!r}")
+        if self.input_limits is not None:
+            lim = as_gain_tuple("plant.input_limits", self.input_limits, positive=True)
+            if len(lim) not in (1, len(self.inputs)):
+                raise ConfigError(f"plant.input_limits: expected 1 or {len(self.inputs)} "
+                                  f"values (one per input), got {len(lim)}")
+            object.__setattr__(self, "input_limits", lim)
         for key in ("inputs", "outputs", "velocities", "monitor", "start_variables"):
             if len(getattr(self, key)) > _MAX_NAMES:
                 raise ConfigError(f"plant.{key}: expected at most {_MAX_NAMES} names, "
@@ -316,7 +332,8 @@ _LAW_GAINS = {
 
 
 def _parse_law(table: Any, where: str) -> LearningLaw:
-    common = {"name", "type", "mode", "lead", "forgetting", "q_filter", "input_limit"}
+    common = {"name", "type", "mode", "lead", "forgetting", "q_filter", "input_limit",
+              "feedback"}
     if not isinstance(table, Mapping):
         raise ConfigError(f"{where}: expected a table")
     kind = _value(table, "type", str, where, None)
@@ -334,11 +351,24 @@ def _parse_law(table: Any, where: str) -> LearningLaw:
     q_filter = None
     if "q_filter" in table:
         q = table["q_filter"]
-        check_keys(q, {"cutoff", "order"}, f"{where}.q_filter")
+        check_keys(q, {"cutoff", "order", "method"}, f"{where}.q_filter")
         q_filter = QFilter(
             cutoff=_value(q, "cutoff", float, f"{where}.q_filter", None),
             order=_value(q, "order", int, f"{where}.q_filter", 2),
+            method=_value(q, "method", str, f"{where}.q_filter", "dct"),
         )
+    feedback = None
+    if "feedback" in table:
+        fb = table["feedback"]
+        check_keys(fb, {"kp", "kd"}, f"{where}.feedback")
+        missing = [k for k in ("kp", "kd") if k not in fb]
+        if missing:
+            raise ConfigError(f"{where}.feedback: missing gain {missing[0]!r}")
+        try:
+            feedback = FixedGains(kp=_gain(fb["kp"], f"{where}.feedback.kp"),
+                                  kd=_gain(fb["kd"], f"{where}.feedback.kd"))
+        except ConfigError as exc:
+            raise ConfigError(f"{where}.feedback: {exc}") from None
     limit = table.get("input_limit")
     try:
         return LearningLaw(
@@ -349,6 +379,7 @@ def _parse_law(table: Any, where: str) -> LearningLaw:
             forgetting=_value(table, "forgetting", float, where, 0.0),
             q_filter=q_filter,
             input_limit=_gain(limit, f"{where}.input_limit") if limit is not None else None,
+            feedback=feedback,
         )
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None
@@ -369,7 +400,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
     plant_keys = {
         "model", "fmu", "backend", "fmi_version", "n_substeps", "inputs", "outputs",
         "velocities", "monitor", "parameters", "start", "align_start", "start_variables",
-        "isolated", "timeout",
+        "isolated", "timeout", "input_limits",
     }
     check_keys(p, plant_keys, w)
     d = PlantConfig()
@@ -393,6 +424,8 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
             start_variables=_names(p, "start_variables", w, ()),
             isolated=_value(p, "isolated", bool, w, False),
             timeout=_value(p, "timeout", float, w, d.timeout),
+            input_limits=(_gain(p["input_limits"], f"{w}.input_limits")
+                          if "input_limits" in p else None),
         )
         t = data.get("trial", {})
         check_keys(t, {"duration", "step"}, f"{source}: trial")
@@ -476,11 +509,46 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
     return parse_experiment(read_toml(path), str(path))
 
 
+#: experiments shipped with the package: name -> file in ``ilc_cosim/data``
+BUILTIN_EXPERIMENTS = {"paper": "paper.toml", "paper-literal": "paper_literal.toml"}
+
+
+def builtin_toml_text(name: str = "paper") -> str:
+    """The text of a shipped experiment (:data:`BUILTIN_EXPERIMENTS`)."""
+    if name not in BUILTIN_EXPERIMENTS:
+        raise ConfigError(f"experiment {name!r}: not a file and not a built-in experiment "
+                          f"(built-in: {', '.join(BUILTIN_EXPERIMENTS)})")
+    return resources.files("ilc_cosim").joinpath(
+        "data", BUILTIN_EXPERIMENTS[name]).read_text("utf-8")
+
+
+def builtin_experiment(name: str = "paper") -> ExperimentConfig:
+    """A shipped experiment by name: ``"paper"`` (the default of ``ilc-cosim run``: the
+    physically plausible version with the designed Q-filters) or ``"paper-literal"``
+    (the paper as written: at rest, no filter)."""
+    return parse_experiment(tomllib.loads(builtin_toml_text(name)),
+                            f"ilc_cosim/data/{BUILTIN_EXPERIMENTS.get(name, name)}")
+
+
+def resolve_experiment(name_or_path: str | Path | None) -> ExperimentConfig:
+    """An experiment file, a built-in experiment name, or (None) the default ``paper``."""
+    if name_or_path is None:
+        return builtin_experiment("paper")
+    if str(name_or_path) in BUILTIN_EXPERIMENTS and not Path(name_or_path).exists():
+        return builtin_experiment(str(name_or_path))
+    return load_experiment(name_or_path)
+
+
 def paper_toml_text() -> str:
     """The text of the shipped paper experiment (``ilc_cosim/data/paper.toml``)."""
-    return resources.files("ilc_cosim").joinpath("data", PAPER_TOML).read_text("utf-8")
+    return builtin_toml_text("paper")
 
 
 def paper_experiment() -> ExperimentConfig:
-    """The paper's experiment (two laws, 30 iterations, through the 3R FMU)."""
-    return parse_experiment(tomllib.loads(paper_toml_text()), f"ilc_cosim/data/{PAPER_TOML}")
+    """The default paper experiment (three laws, 30 iterations, through the 3R FMU)."""
+    return builtin_experiment("paper")
+
+
+def paper_literal_experiment() -> ExperimentConfig:
+    """The paper as written: two laws, at rest, no Q-filter (see ``paper_literal.toml``)."""
+    return builtin_experiment("paper-literal")

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ilc_cosim.config import load_experiment, paper_experiment, paper_toml_text, parse_experiment
+from ilc_cosim.config import load_experiment, paper_toml_text, parse_experiment
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.learning import SelfLearningGains
 from ilc_cosim.reference import Reference
@@ -21,12 +21,35 @@ def paper_dict() -> dict:
     return tomllib.loads(paper_toml_text())
 
 
-def test_paper_experiment_matches_the_paper_and_the_fair_protocol() -> None:
-    cfg = paper_experiment()
+def test_experiment_toml_round_trips() -> None:
+    from ilc_cosim.config import builtin_experiment, parse_experiment
+    from ilc_cosim.config_writer import experiment_toml
+
+    for name in ("paper", "paper-literal"):
+        cfg = builtin_experiment(name)
+        text = experiment_toml(cfg, header="h", law_comments={"pd": "why\nand how"})
+        back = parse_experiment(tomllib.loads(text), cfg.source)
+        assert back == cfg
+        assert "# why\n# and how\n[[laws]]" in text
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-literal"])
+def test_paper_experiment_matches_the_paper_and_the_fair_protocol(name: str) -> None:
+    from ilc_cosim.config import builtin_experiment
+
+    cfg = builtin_experiment(name)
     assert cfg.iterations == 30
-    assert [law.name for law in cfg.laws] == ["pd", "self_learning"]
-    assert all(law.mode == "current" for law in cfg.laws)
-    pd, sl = cfg.laws
+    pd, sl = cfg.laws[:2]
+    assert (pd.name, sl.name) == ("pd", "self_learning")
+    assert pd.mode == sl.mode == "current"
+    if name == "paper-literal":  # the paper as written: at rest, no filter, no limits
+        assert len(cfg.laws) == 2 and pd.q_filter is None and sl.q_filter is None
+        assert not cfg.plant.align_start and cfg.plant.input_limits is None
+    else:  # on the reference, designed DCT Q-filters, torque limits, a third law
+        assert cfg.plant.align_start and cfg.plant.input_limits == (300.0, 150.0, 50.0)
+        assert pd.q_filter.method == sl.q_filter.method == "dct"
+        ilc = cfg.laws[2]
+        assert ilc.mode == "parallel" and ilc.lead == 30 and ilc.feedback is not None
     assert isinstance(sl.gains, SelfLearningGains)
     # fair comparison: identical gains at zero error
     n = len(cfg.plant.outputs)

@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 
 from ilc_cosim.cli import main
-from ilc_cosim.config import paper_experiment, paper_toml_text
+from ilc_cosim.config import builtin_toml_text, paper_literal_experiment
 from ilc_cosim.exceptions import InitialConditionWarning
 from ilc_cosim.master.experiment import run_experiment
 from ilc_cosim.results.run_store import load_run, save_run
 
 
 def short_paper(backend: str, iterations: int = 3, duration: float = 2.0, **plant):
-    cfg = paper_experiment()
+    cfg = paper_literal_experiment()
     return dataclasses.replace(
         cfg,
         iterations=iterations,
@@ -97,7 +97,7 @@ def test_run_directory_holds_every_file(fmu_result, tmp_path: Path) -> None:
 
 def test_cli_runs_an_experiment_and_writes_the_report(tmp_path: Path) -> None:
     exp = tmp_path / "short.toml"
-    text = paper_toml_text().replace("iterations = 30", "iterations = 2").replace(
+    text = builtin_toml_text("paper-literal").replace("iterations = 30", "iterations = 2").replace(
         "duration = 10.0", "duration = 1.0")
     exp.write_text(text)
     with warnings.catch_warnings():
@@ -114,7 +114,7 @@ def test_cli_runs_an_experiment_and_writes_the_report(tmp_path: Path) -> None:
 def test_cli_diverging_law_exits_one_with_a_reason(tmp_path: Path, capsys) -> None:
     exp = tmp_path / "diverge.toml"
     # kd^2 << 2 kp J: |S| > 1 near resonance, the current-trial law diverges
-    text = paper_toml_text().replace("iterations = 30", "iterations = 25").replace(
+    text = builtin_toml_text("paper-literal").replace("iterations = 30", "iterations = 25").replace(
         "duration = 10.0", "duration = 2.0").replace(
         "kd = [250.0, 80.0, 15.0]", "kd = [1.0, 1.0, 0.1]").replace(
         "kp = [500.0, 200.0, 50.0]", "kp = [3000.0, 3000.0, 300.0]").replace(
@@ -133,7 +133,8 @@ def test_cli_diverging_law_exits_one_with_a_reason(tmp_path: Path, capsys) -> No
 
 def test_cli_bad_config_exits_two(tmp_path: Path, capsys) -> None:
     exp = tmp_path / "bad.toml"
-    exp.write_text(paper_toml_text().replace("iterations = 30", "iterations = 30\nspeed = 1"))
+    exp.write_text(builtin_toml_text("paper-literal").replace(
+        "iterations = 30", "iterations = 30\nspeed = 1"))
     assert main(["run", str(exp), "--quiet"]) == 2
     assert "unknown key 'speed'" in capsys.readouterr().err
 
@@ -143,14 +144,14 @@ def test_cli_init_writes_a_loadable_template(tmp_path: Path) -> None:
 
     path = tmp_path / "exp.toml"
     assert main(["init", str(path)]) == 0
-    assert load_experiment(path).name == "paper"
+    assert load_experiment(path).name == "paper"  # issue 14 names it after the file
     assert main(["init", str(path)]) == 2
 
 
 def test_cli_analyze_writes_analysis_json_with_the_required_fields(tmp_path: Path,
                                                                    capsys) -> None:
     exp = tmp_path / "short.toml"
-    exp.write_text(paper_toml_text().replace("duration = 10.0", "duration = 0.5"))
+    exp.write_text(builtin_toml_text("paper-literal").replace("duration = 10.0", "duration = 0.5"))
     assert main(["analyze", str(exp), "--out", str(tmp_path / "run")]) == 0
     data = json.loads((tmp_path / "run" / "analysis.json").read_text())
     for law in ("pd", "self_learning"):
@@ -160,6 +161,6 @@ def test_cli_analyze_writes_analysis_json_with_the_required_fields(tmp_path: Pat
             assert key in entry
         # current-trial mode: every diagonal block of the trial-to-trial operator is I
         assert entry["spectral_radius"] == pytest.approx(1.0, abs=1e-12)
-        assert entry["converges"] is False
+        assert entry["converges"] is False and entry["verdict"] == "diverges"
     assert "self_learning" in capsys.readouterr().out
     assert main(["analyze", str(exp), "--out", str(tmp_path / "run"), "--strict"]) == 1

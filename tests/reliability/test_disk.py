@@ -14,10 +14,10 @@ from pathlib import Path
 import pytest
 
 from ilc_cosim.cli import main
-from ilc_cosim.config import paper_toml_text
+from ilc_cosim.config import builtin_toml_text
 from ilc_cosim.results.run_store import load_run
 
-SMALL = (paper_toml_text()
+SMALL = (builtin_toml_text("paper-literal")
          .replace('backend = "fmu"', 'backend = "casadi"')
          .replace("duration = 10.0", "duration = 0.2")
          .replace("iterations = 30", "iterations = 4")

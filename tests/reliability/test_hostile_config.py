@@ -14,11 +14,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ilc_cosim.cli import main
-from ilc_cosim.config import ExperimentConfig, load_experiment, paper_toml_text, parse_experiment
+from ilc_cosim.config import ExperimentConfig, builtin_toml_text, load_experiment, parse_experiment
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.learning import FixedGains, LearningLaw, QFilter, SelfLearningGains
 
-PAPER = tomllib.loads(paper_toml_text())
+PAPER = tomllib.loads(builtin_toml_text("paper-literal"))
 
 
 def _paper() -> dict:
@@ -55,7 +55,8 @@ def test_isolated_needs_an_fmu_backend() -> None:
 
 
 def test_isolated_and_timeout_are_read_from_toml(tmp_path) -> None:
-    text = paper_toml_text().replace("align_start = false", "isolated = true\ntimeout = 5")
+    text = builtin_toml_text("paper-literal").replace(
+        "align_start = false", "isolated = true\ntimeout = 5")
     path = tmp_path / "iso.toml"
     path.write_text(text)
     cfg = load_experiment(path)
@@ -65,7 +66,8 @@ def test_isolated_and_timeout_are_read_from_toml(tmp_path) -> None:
 def test_a_gain_list_of_a_million_entries_is_refused(tmp_path) -> None:
     path = tmp_path / "huge.toml"
     gains = ", ".join(["1.0"] * 1_000_000)
-    path.write_text(paper_toml_text().replace("kp = [500.0, 200.0, 50.0]", f"kp = [{gains}]"))
+    path.write_text(builtin_toml_text("paper-literal").replace(
+        "kp = [500.0, 200.0, 50.0]", f"kp = [{gains}]"))
     # 5 MB: below the file-size limit, so the list itself is what is refused
     with pytest.raises(ConfigError, match=r"laws\[0\]\.kp: expected at most 1000 values"):
         load_experiment(path)
@@ -73,7 +75,7 @@ def test_a_gain_list_of_a_million_entries_is_refused(tmp_path) -> None:
 
 def test_a_file_over_10_mb_is_refused_via_the_cli(tmp_path, capsys) -> None:
     path = tmp_path / "big.toml"
-    path.write_text(paper_toml_text() + "#" * 10_000_001 + "\n")
+    path.write_text(builtin_toml_text("paper-literal") + "#" * 10_000_001 + "\n")
     assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 2
     assert "larger than 10 MB" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
@@ -189,7 +191,7 @@ def test_hypothesis_examples_reach_valid_configs() -> None:
 
 
 def test_relative_fmu_path_resolves_next_to_the_file(tmp_path: Path) -> None:
-    text = paper_toml_text().replace('model = "robot3r"', 'fmu = "A.fmu"')
+    text = builtin_toml_text("paper-literal").replace('model = "robot3r"', 'fmu = "A.fmu"')
     path = tmp_path / "rel.toml"
     path.write_text(text)
     assert load_experiment(path).plant.fmu == str((tmp_path / "A.fmu").resolve())

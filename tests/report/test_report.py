@@ -7,17 +7,16 @@ import warnings
 from html.parser import HTMLParser
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from ilc_cosim.config import paper_experiment
+from ilc_cosim.config import paper_literal_experiment
 from ilc_cosim.exceptions import InitialConditionWarning
 from ilc_cosim.master.experiment import run_experiment
 from ilc_cosim.report import FIGURE_TITLES, write_report
 from ilc_cosim.results.regression import check_baseline
 from ilc_cosim.results.run_store import load_run, save_run
 
-BASELINE = Path(__file__).parents[1] / "data" / "baselines" / "paper"
+BASELINE = Path(__file__).parents[1] / "data" / "baselines" / "paper_literal"
 
 
 class _Collector(HTMLParser):
@@ -41,10 +40,10 @@ class _Collector(HTMLParser):
 
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory) -> Path:
-    """The full paper experiment (30 iterations through the FMU), saved."""
+    """The full literal paper experiment (30 iterations through the FMU), saved."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InitialConditionWarning)
-        result = run_experiment(paper_experiment(), quiet=True)
+        result = run_experiment(paper_literal_experiment(), quiet=True)
     return save_run(result, tmp_path_factory.mktemp("paper") / "run")
 
 
@@ -55,25 +54,25 @@ def test_paper_experiment_matches_the_committed_baseline(paper_run: Path) -> Non
 
 
 def test_report_includes_the_convergence_analysis(paper_run: Path, tmp_path: Path) -> None:
+    import dataclasses
     import shutil
 
-    from ilc_cosim.analysis import ConvergenceReport, write_analysis
+    from ilc_cosim.analysis import analyze_experiment, write_analysis
 
     run_dir = tmp_path / "run"
     shutil.copytree(paper_run, run_dir)
-    report = ConvergenceReport(
-        law="pd", mode="current", spectral_radius=1.0, norm_bound=1.53211, converges=False,
-        monotonic=False, predicted_contraction=1.53211, asymptotic_rate=1.29,
-        linearisation="test", assumptions=("test",), worst_case=None,
-        curves={"t": np.array([0.0, 1.0]), "block_radii": np.array([1.0, 1.0])},
-    )
-    write_analysis([report], run_dir)
+    cfg = paper_literal_experiment()
+    short = dataclasses.replace(cfg, trial=dataclasses.replace(cfg.trial, duration=0.3))
+    reports = analyze_experiment(short, horizon=20)
+    write_analysis(reports, run_dir)
     html_path, pdf_path = write_report(load_run(run_dir), tmp_path / "rep")
     parser = _Collector()
     parser.feed(html_path.read_text())
     assert "fig-analysis_pd" in parser.figures
     text = " ".join(parser.text)
-    assert "Convergence analysis" in text and "1.532" in text
+    # the report shows the analysis' own figures, formatted as the table formats them
+    assert "Convergence analysis" in text
+    assert f"{reports[0].norm_bound:.4g}" in text and reports[0].verdict in text
 
 
 def test_html_is_self_contained_and_holds_every_figure(paper_run: Path, tmp_path: Path) -> None:

@@ -22,7 +22,7 @@ from ilc_cosim.sweep import (
 )
 
 HEADER = """
-base = "paper"
+base = "paper-literal"
 name = "t"
 seed = {seed}
 tolerance = 0.05

@@ -11,6 +11,7 @@ from ilc_cosim.analysis.analyze import analyze_experiment
 from ilc_cosim.analysis.conditions import (
     LinearisedExperiment,
     analyze_law,
+    learning_map_for,
     linearise_experiment,
     operator_for,
 )
@@ -29,6 +30,8 @@ from ilc_cosim.analysis.frequency import (
     sensitivity_response,
     sensitivity_system,
 )
+from ilc_cosim.analysis.growth import TransientGrowth, propagate_changes, transient_growth
+from ilc_cosim.analysis.learning_map import LearningMap
 from ilc_cosim.analysis.lifted import (
     LTVSystem,
     largest_singular_value,
@@ -46,15 +49,21 @@ from ilc_cosim.analysis.linearise import (
     simulate_inputs,
 )
 from ilc_cosim.analysis.operators import IlcOperator, gain_matrices
-from ilc_cosim.analysis.verdict import ConvergenceReport, WorstCase
+from ilc_cosim.analysis.qfilter_operator import QFilterOperator
+from ilc_cosim.analysis.verdict import ConvergenceReport
 from ilc_cosim.analysis.writer import format_table, write_analysis
 
 __all__ = [
     "ConvergenceReport",
-    "WorstCase",
+    "LearningMap",
+    "QFilterOperator",
+    "TransientGrowth",
+    "propagate_changes",
+    "transient_growth",
     "LinearisedExperiment",
     "analyze_experiment",
     "analyze_law",
+    "learning_map_for",
     "linearise_experiment",
     "operator_for",
     "FmuLinearisation",

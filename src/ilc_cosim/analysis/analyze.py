@@ -16,13 +16,15 @@ __all__ = ["analyze_experiment"]
 def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[ConvergenceReport]:
     """:func:`analyze_law` for every law of ``config``, sharing one linearisation.
 
-    Keyword options are passed to :func:`analyze_law` (``TypeError`` for unknown ones).
+    Keyword options are passed to :func:`analyze_law` (``TypeError`` for unknown ones):
+    ``horizon``, ``norm_tol``, ``n_frozen``, and ``along`` as a mapping law name ->
+    ``(e, de)`` of a recorded trial.
     For a third-party FMU (``plant.fmu``) the lifted plant is identified instead
     (:func:`~ilc_cosim.analysis.fmu_linearise.analyze_fmu_law`, first ``max_samples``
     steps); its options are ``max_samples``, ``method``, ``eps``, ``u_nominal``.
     """
     fmu_options = {"max_samples", "method", "eps", "u_nominal"}
-    allowed = ({"norm_tol", "worst_case_duration", "grid", "n_frozen"}
+    allowed = ({"norm_tol", "horizon", "n_frozen", "along"}
                if config.plant.fmu is None else fmu_options)
     unknown = set(options) - allowed
     if unknown:
@@ -35,6 +37,6 @@ def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[Converg
                                 max_samples=options.get("max_samples", 300))
                 for law in config.laws]
     le = linearise_experiment(config)
-    cache: dict = {}
-    return [analyze_law(config, law, linearised=le, _cache=cache, **options)
+    along = options.pop("along", None) or {}
+    return [analyze_law(config, law, linearised=le, along=along.get(law.name), **options)
             for law in config.laws]

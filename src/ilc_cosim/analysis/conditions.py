@@ -1,39 +1,32 @@
-"""Convergence conditions of PD-type ILC laws on the linearised 3R arm (or any built-in model).
+"""Convergence conditions of ILC laws on the linearised plant (any built-in model).
 
 The plant is linearised along the reference (states read off the reference, inputs by
-inverse dynamics) with the exact RK4/ZOH step Jacobians, and each law's trial-to-trial
-operator ``T`` (:class:`~ilc_cosim.analysis.operators.IlcOperator`) is examined:
+inverse dynamics) with the exact RK4/ZOH step Jacobians. Each law, with everything it
+does between trials (Q-filter, forgetting, lead, stored or unstored feedback), is the
+linear map ``T`` of :class:`~ilc_cosim.analysis.learning_map.LearningMap` on the stored
+input, and its verdict (:mod:`ilc_cosim.analysis.verdict`) is worded from ``||T||_2``, the
+transient growth ``max_k ||T^k||`` and the rate per trial the iteration settles to over a
+stated horizon. The frozen-time symbol rate (frequency view) is reported beside it.
 
-* ``spectral_radius = rho(T)``: decided exactly by the diagonal blocks of the block
-  lower-triangular ``T`` (``I`` for current-trial feedback and lead 0, so ``rho = 1``
-  there: no finite-horizon guarantee; ``I - K_{k+1} C_{k+1} B_k`` with lead 1). It is the
-  rate as the iteration count goes to infinity, reached only after transients that grow
-  with the trial length (``T`` is far from normal).
-* ``norm_bound = ||T||_2``: the smallest ``c`` with ``||u_{j+1} - u_j|| <= c ||u_j -
-  u_{j-1}||`` for every trial; it is attained (by the top singular vector), so it is the
-  per-iteration factor that can be checked against a simulation.
-
-For current-trial PD on a sampled plant, ``rho(T) = 1`` always (no input acts within its
-own sample) and ``||T||_2 >= 1``: the D-term on the measured rate sees the velocity one
-step late, so near the Nyquist frequency ``S ~ 1 / (1 - kd dt / (2 m))`` per joint (m the
-effective inertia) and high-frequency error is amplified, not learned. The low-frequency
-band, where the tracking error of a smooth reference lives, contracts strongly; see the
-``frequency`` entry of the report.
+For current-trial PD on a sampled plant without a Q-filter, ``rho(T) = 1`` exactly (no
+input acts within its own sample) and ``||T||_2 >= 1``: the D-term on the measured rate
+sees the velocity one step late and high-frequency error is amplified, not learned.
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ilc_cosim.analysis.frequency import (
-    frozen_symbol_rate,
+    learning_symbol_rate,
     sensitivity_response,
     sensitivity_system,
 )
+from ilc_cosim.analysis.growth import transient_growth
+from ilc_cosim.analysis.learning_map import LearningMap
 from ilc_cosim.analysis.lifted import largest_singular_value
 from ilc_cosim.analysis.linearise import (
     LinearisedTrajectory,
@@ -42,10 +35,11 @@ from ilc_cosim.analysis.linearise import (
     reference_states,
 )
 from ilc_cosim.analysis.operators import IlcOperator, gain_matrices
+from ilc_cosim.analysis.qfilter_operator import QFilterOperator
 from ilc_cosim.analysis.verdict import (
     ConvergenceReport,
-    WorstCase,
     assumptions_of,
+    word_verdict,
     zero_error_gains,
 )
 from ilc_cosim.config import ExperimentConfig
@@ -58,7 +52,10 @@ __all__ = [
     "LinearisedExperiment",
     "linearise_experiment",
     "operator_for",
+    "law_gain_arrays",
+    "learning_map_for",
     "analyze_law",
+    "map_figures",
 ]
 
 
@@ -132,16 +129,122 @@ def operator_for(
     return IlcOperator(lin, k, law.acts_in_trial, law.learns_between_trials, law.lead)
 
 
+def law_gain_arrays(
+    law: LearningLaw, n: int, n_samples: int, has_velocity: bool,
+    e: np.ndarray | None = None, de: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-sample incremental gains ``(Kc, Kl)``, each ``(n_samples, n, nz)``.
+
+    ``Kc`` acts in the trial (the law's own PD term in modes ``current`` / ``both``, the
+    fixed ``feedback`` in mode ``parallel``), ``Kl`` between trials (modes ``previous``,
+    ``both``, ``parallel``). The law's gains are the Jacobian of its PD term
+    ``kp(e) e + kd(e) de`` with respect to ``(e, de)``: at zero error, or along the
+    recorded ``e``, ``de`` (``(n_samples, n)`` arrays) when given. ``nz = 2 n`` with
+    velocity outputs, else ``n`` (P-type only).
+
+    Raises
+    ------
+    ConfigError
+        For a D-term without velocity outputs (finite-difference rates are not modelled).
+    """
+    if e is None:
+        kp, kd = zero_error_gains(law, n)
+        kp, kd = np.broadcast_to(kp, (n_samples, n)), np.broadcast_to(kd, (n_samples, n))
+    else:
+        jac = law.increment_jacobians(n).map(n_samples)
+        dp, dd = (np.asarray(m) for m in jac(np.asarray(e, float).T, np.asarray(de, float).T))
+        # mapped jacobians come back as (n, n * n_samples) blocks: take each diagonal
+        kp = np.stack([np.diag(dp[:, i * n:(i + 1) * n]) for i in range(n_samples)])
+        kd = np.stack([np.diag(dd[:, i * n:(i + 1) * n]) for i in range(n_samples)])
+    fb_kp = fb_kd = None
+    if law.feedback is not None:
+        fb_kp, fb_kd = zero_error_gains(dataclass_law(law.feedback), n)
+    if not has_velocity:
+        used = [kd] if law.mode != "parallel" else [kd, fb_kd]
+        if any(np.any(k != 0) for k in used if k is not None):
+            raise ConfigError(
+                f"law {law.name!r}: the analysis needs velocity outputs for a D-term "
+                "(finite-difference error rates are not modelled)")
+    learn = gain_matrices(kp, kd if has_velocity else None, n_samples)
+    zero = np.zeros_like(learn)
+    if law.mode == "current":
+        return learn, zero
+    if law.mode == "previous":
+        return zero, learn
+    if law.mode == "both":
+        return learn, learn.copy()
+    fb = gain_matrices(fb_kp, fb_kd if has_velocity else None, n_samples)
+    return fb, learn
+
+
+def dataclass_law(gains: Any) -> LearningLaw:
+    """A throw-away current-mode law with ``gains`` (to differentiate its PD term)."""
+    return LearningLaw(name="feedback", gains=gains)
+
+
+def learning_map_for(
+    le: LinearisedExperiment, law: LearningLaw, *, e: np.ndarray | None = None,
+    de: np.ndarray | None = None,
+) -> LearningMap:
+    """The :class:`LearningMap` of ``law`` on ``le`` (gains at zero error or along ``e``)."""
+    lin = le.lin
+    n_samples = lin.n_steps + 1
+    if not le.has_velocity:
+        lin = LinearisedTrajectory(lin.A, lin.B, lin.C[:, : le.n], lin.x, lin.u, lin.dt)
+    kc, kl = law_gain_arrays(law, le.n, n_samples, le.has_velocity, e, de)
+    q = QFilterOperator(law.q_filter, n_samples, lin.dt) if law.q_filter is not None else None
+    return LearningMap(lin, kc, kl, lead=law.lead, store_applied=law.stores_applied_input,
+                       forgetting=law.forgetting, q=q)
+
+
+def _map_figures(tmap: LearningMap, horizon: int, norm_tol: float) -> dict[str, Any]:
+    norm = largest_singular_value(tmap.operator(), tol=norm_tol)
+    growth = transient_growth(tmap, horizon)
+    rho = tmap.spectral_radius() if tmap.block_triangular() else float("nan")
+    return {"norm": norm, "growth": growth, "rho": rho}
+
+
+def map_figures(tmap: LearningMap, *, horizon: int = 100, norm_tol: float = 1e-3
+                ) -> dict[str, Any]:
+    """``||T||_2``, the transient growth over ``horizon`` trials and ``rho(T)`` (exact
+    when block triangular, else NaN) of a learning map."""
+    return _map_figures(tmap, horizon, norm_tol)
+
+
+def _symbol(le: LinearisedExperiment, law: LearningLaw, tmap: LearningMap, n_frozen: int
+            ) -> tuple[float, np.ndarray, np.ndarray]:
+    lin = tmap.lin
+    q_gain = None
+    omega = np.linspace(0.0, np.pi / lin.dt, 400)
+    if law.q_filter is not None:
+        from scipy.signal import freqz
+
+        b, a = law.q_filter.coefficients(lin.dt)
+        q_gain = np.abs(freqz(b, a, worN=omega * lin.dt)[1]) ** 2
+    times = np.unique(np.linspace(0, lin.n_steps - 1, n_frozen).astype(int))
+    best, radius = 0.0, None
+    for i in times:
+        rate, _, om, rad = learning_symbol_rate(
+            lin.A[i], lin.B[i], lin.C[i], tmap.kc[i], tmap.kl[i], lin.dt, lead=law.lead,
+            store_applied=law.stores_applied_input, forgetting=law.forgetting,
+            q_gain=q_gain, n_freq=len(omega))
+        if rate > best or radius is None:
+            best = max(best, rate)
+            radius = np.fmax(radius, rad) if radius is not None else rad
+        else:
+            radius = np.fmax(radius, rad)
+    return best, omega, radius
+
+
 def analyze_law(
     config: ExperimentConfig,
     law: LearningLaw,
     *,
     linearised: LinearisedExperiment | None = None,
-    norm_tol: float = 1e-4,
-    worst_case_duration: float | None = 2.0,
-    grid: int = 5,
-    n_frozen: int = 21,
-    _cache: dict | None = None,
+    horizon: int = 100,
+    norm_tol: float = 1e-3,
+    n_frozen: int = 11,
+    along: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> ConvergenceReport:
     """Convergence report of ``law`` on ``config``'s plant along the reference.
 
@@ -151,86 +254,70 @@ def analyze_law(
     law : LearningLaw
     linearised : LinearisedExperiment or None
         A linearisation to reuse (:func:`linearise_experiment`).
+    horizon : int
+        Trials over which the transient growth and the settled rate are estimated.
     norm_tol : float
         Relative tolerance of the ARPACK norm estimate.
-    worst_case_duration : float or None
-        Horizon (s) of the norms at the gain-box corners (``None``: the whole trial).
-    grid : int
-        Points per axis of the gain-box grid (spectral radius only).
     n_frozen : int
-        Frozen times (evenly spread) at which the LTI symbol rate is evaluated.
+        Frozen times (evenly spread) at which the symbol rate is evaluated.
+    along : (e, de) or None
+        A recorded trial's error and rate, ``(n_samples, n)``: self-learning laws are also
+        analysed with the incremental gains along it (``along_trial``).
     """
     le = linearised if linearised is not None else linearise_experiment(config)
-    cache = {} if _cache is None else _cache
     n = le.n
-    kp0, kd0 = zero_error_gains(law, n)
-    rho, norm, radii = _evaluate(le, law, kp0, kd0, norm_tol, cache)
-    assumptions = assumptions_of(law)
-    worst = None
-    if isinstance(law.gains, SelfLearningGains):
-        le_wc = le
-        if worst_case_duration is not None and worst_case_duration < le.t[-1]:
-            le_wc = linearise_experiment(config, duration=worst_case_duration)
-            assumptions.append(f"gain-box corner norms on the first {worst_case_duration:g} s")
-        worst = _worst_case(le_wc, law, norm_tol, grid, cache)
-    freq, curves = None, {"t": le.t[:-1], "block_radii": radii}
+    tmap = learning_map_for(le, law)
+    figs = _map_figures(tmap, horizon, norm_tol)
+    growth = figs["growth"]
+    kind, text = word_verdict(figs["norm"], growth.rate, growth.peak, growth.peak_trial,
+                              horizon)
+    symbol, omega, radius = _symbol(le, law, tmap, n_frozen)
+    curves: dict[str, np.ndarray] = {"t": le.t, "omega": omega, "symbol": radius,
+                                     "amplification": growth.amplification}
+    freq = None
     if law.acts_in_trial:
+        kp0, kd0 = (zero_error_gains(law, n) if law.feedback is None
+                    else zero_error_gains(dataclass_law(law.feedback), n))
         kd = kd0 if le.has_velocity else None
         plant = le.lti_plant if le.has_velocity else le.lti_plant[: n, :]
         resp = sensitivity_response(sensitivity_system(plant, kp0, kd))
         freq = {"point": "first sample of the reference (LTI, RK4 step Jacobians)",
                 **resp.to_dict()}
-        curves.update(omega=resp.omega, sensitivity=resp.magnitude)
-    op = operator_for(le, law, kp0, kd0)
-    lin = op.lin
-    times = np.unique(np.linspace(0, lin.n_steps - 1, n_frozen).astype(int))
-    rate = max(
-        frozen_symbol_rate(lin.A[i], lin.B[i], lin.C[i], op.K[i], lin.dt, current=op.current,
-                           previous=op.previous, lead=op.lead)[0]
-        for i in times
-    )
+        curves.update(sensitivity_omega=resp.omega, sensitivity=resp.magnitude)
+    along_trial = None
+    if along is not None and isinstance(law.gains, SelfLearningGains):
+        along_trial = _along_trial(le, law, along, horizon, norm_tol)
     return ConvergenceReport(
-        law=law.name, mode=law.mode, spectral_radius=rho, norm_bound=norm,
-        asymptotic_rate=rate,
-        converges=rho < 1.0, monotonic=norm < 1.0, predicted_contraction=norm,
-        linearisation=le.description, assumptions=tuple(assumptions), worst_case=worst,
-        frequency=freq, curves=curves,
+        law=law.name, mode=law.mode, spectral_radius=figs["rho"], norm_bound=figs["norm"],
+        converges=kind in ("monotonic", "converges"), monotonic=kind == "monotonic",
+        predicted_contraction=figs["norm"], linearisation=le.description,
+        assumptions=tuple(assumptions_of(law)), asymptotic_rate=symbol,
+        growth_rate=growth.rate, transient=growth.to_dict(), verdict=kind,
+        verdict_text=text, along_trial=along_trial, frequency=freq, curves=curves,
     )
 
 
-def _evaluate(
-    le: LinearisedExperiment, law: LearningLaw, kp: np.ndarray, kd: np.ndarray,
-    tol: float, cache: dict,
-) -> tuple[float, float, np.ndarray]:
-    key = (id(le), law.mode, law.lead, kp.tobytes(), kd.tobytes())
-    if key not in cache:
-        op = operator_for(le, law, kp, kd)
-        norm = largest_singular_value(op.operator(), tol=tol)
-        cache[key] = (op.spectral_radius(), norm, op.block_radii())
-    return cache[key]
-
-
-def _worst_case(
-    le: LinearisedExperiment, law: LearningLaw, tol: float, grid: int, cache: dict
-) -> WorstCase:
-    (kp_lo, kp_hi), (kd_lo, kd_hi) = (
-        tuple(np.asarray(b, float).ravel() for b in pair) for pair in law.gains.bounds(le.n)
-    )
-    corners = []
-    for (pn, kp), (dn, kd) in itertools.product(
-        (("kp_min", kp_lo), ("kp_max", kp_hi)), (("kd_min", kd_lo), ("kd_max", kd_hi))
-    ):
-        rho, norm, _ = _evaluate(le, law, kp, kd, tol, cache)
-        corners.append({"corner": f"{pn},{dn}", "kp": kp.tolist(), "kd": kd.tolist(),
-                        "spectral_radius": rho, "norm_bound": norm})
-    grid_rho = 0.0
-    for a, b in itertools.product(np.linspace(0, 1, grid), repeat=2):
-        op = operator_for(le, law, kp_lo + a * (kp_hi - kp_lo), kd_lo + b * (kd_hi - kd_lo))
-        grid_rho = max(grid_rho, op.spectral_radius())
-    worst = max(corners, key=lambda c: (c["spectral_radius"], c["norm_bound"]))
-    return WorstCase(
-        converges=max(grid_rho, *(c["spectral_radius"] for c in corners)) < 1.0,
-        monotonic=all(c["norm_bound"] < 1.0 for c in corners),
-        worst_corner=worst["corner"], corners=tuple(corners),
-        grid_max_spectral_radius=grid_rho,
-    )
+def _along_trial(le: LinearisedExperiment, law: LearningLaw,
+                 along: tuple[np.ndarray, np.ndarray], horizon: int, norm_tol: float
+                 ) -> dict[str, Any]:
+    e, de = (np.asarray(a, float)[: le.lin.n_steps + 1, : le.n] for a in along)
+    tmap = learning_map_for(le, law, e=e, de=de)
+    figs = _map_figures(tmap, horizon, norm_tol)
+    g = figs["growth"]
+    kind, text = word_verdict(figs["norm"], g.rate, g.peak, g.peak_trial, horizon)
+    kc_or_kl = tmap.kc if law.acts_in_trial else tmap.kl
+    n = le.n
+    kp_inc = np.stack([np.diagonal(kc_or_kl[:, :, :n], axis1=1, axis2=2)], 0)[0]
+    (kp_lo, kp_hi), _ = (tuple(np.asarray(b, float).ravel() for b in pair)
+                         for pair in law.gains.bounds(n))
+    width = np.maximum(kp_hi - kp_lo, 1e-300)
+    outside = (kp_inc < kp_lo - 0.1 * width) | (kp_inc > kp_hi + 0.1 * width)
+    return {
+        "norm_bound": figs["norm"], "growth_rate": g.rate, "transient_peak": g.peak,
+        "verdict": kind, "verdict_text": text,
+        "kp_incremental_range": [float(np.min(kp_inc)), float(np.max(kp_inc))],
+        "fraction_outside_gain_box": [float(x) for x in outside.mean(axis=0)],
+        "note": "incremental gain d(kp(e) e + kd(e) de)/de = kp(e) + kp'(e) e + kd'(e) de "
+                "along the recorded trial; the box [a_p, a_p + b_p] bounds kp(e) only, "
+                "not the incremental gain",
+    }

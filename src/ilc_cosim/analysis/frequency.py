@@ -174,3 +174,53 @@ def frozen_symbol_rate(
         if rho > best:
             best, where = rho, float(w)
     return best, where
+
+
+def learning_symbol_rate(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, kc: np.ndarray, kl: np.ndarray, dt: float,
+    *, lead: int = 0, store_applied: bool = True, forgetting: float = 0.0,
+    q_gain: np.ndarray | None = None, n_freq: int = 400,
+) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """Frozen-time symbol of the whole learning map (:class:`~ilc_cosim.analysis.
+    learning_map.LearningMap`) and its largest spectral radius over frequency.
+
+    ``T(z) = Q(w) ((1 - phi) Sigma(z) - z^lead Kl P(z) (I + Kc P(z))^{-1})`` with
+    ``P(z) = C (zI - A)^{-1} B``, ``Sigma = (I + Kc P)^{-1}`` when the applied input is
+    stored, else ``I``, and ``Q(w)`` the zero-phase Q-filter's real gain ``|H|^2``.
+
+    Parameters
+    ----------
+    q_gain : ndarray or None
+        ``Q(w)`` at the ``n_freq`` frequencies ``w = linspace(0, pi/dt, n_freq)`` (1 if None).
+
+    Returns
+    -------
+    rate : float
+        ``max_w rho(T(e^{jw dt}))``.
+    omega_at : float
+        Where it is attained, rad/s.
+    omega : ndarray
+        The frequency grid, rad/s.
+    radius : ndarray
+        ``rho(T(e^{jw dt}))`` on the grid.
+    """
+    omega = np.linspace(0.0, np.pi / dt, n_freq)
+    zs = np.exp(1j * omega * dt)
+    nx, nu = b.shape
+    eye = np.eye(nu)
+    keep = 1.0 - forgetting
+    radius = np.zeros(n_freq)
+    for i, z in enumerate(zs):
+        try:
+            p = c @ np.linalg.solve(z * np.eye(nx) - a, b)
+        except np.linalg.LinAlgError:
+            radius[i] = np.nan  # a pole on the unit circle (e.g. an integrator at w = 0)
+            continue
+        closed = np.linalg.inv(eye + kc @ p)
+        t = keep * (closed if store_applied else eye) - z**lead * (kl @ p @ closed)
+        if q_gain is not None:
+            t = q_gain[i] * t
+        radius[i] = float(np.max(np.abs(np.linalg.eigvals(t))))
+    finite = np.where(np.isfinite(radius), radius, -1.0)
+    j = int(np.argmax(finite))
+    return float(finite[j]), float(omega[j]), omega, radius

@@ -27,28 +27,35 @@ def _pyplot():
 
 
 def analysis_figure(report: ConvergenceReport, path: str | Path) -> Path:
-    """Write ``report``'s figure (PNG): block radii over time and, if present, |S| over w."""
+    """Write ``report``'s figure (PNG): the transient amplification ``||T^k||`` over the
+    trials and the radius of the learning map's symbol over frequency."""
 
     plt = _pyplot()
     curves = report.curves
-    has_freq = "omega" in curves
-    fig, axes = plt.subplots(1, 2 if has_freq else 1, figsize=(11 if has_freq else 6, 3.8))
-    axes = np.atleast_1d(axes)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     ax = axes[0]
-    if "block_radii" in curves:
-        ax.plot(curves["t"], curves["block_radii"], lw=1.2)
+    amp = curves.get("amplification")
+    if amp is not None and len(amp):
+        ax.semilogy(np.arange(1, len(amp) + 1), amp, lw=1.4, color="C0")
     ax.axhline(1.0, color="k", lw=0.6, ls="--")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("rho of diagonal block")
-    ax.set_title(f"{report.law}: rho(T) = {report.spectral_radius:.6g}, "
-                 f"||T|| = {report.norm_bound:.4g}", fontsize=9)
-    if has_freq:
-        ax = axes[1]
-        ax.semilogx(curves["omega"], curves["sensitivity"], lw=1.2)
-        ax.axhline(1.0, color="k", lw=0.6, ls="--")
-        ax.set_xlabel("omega (rad/s)")
-        ax.set_ylabel("sigma_max S")
-        ax.set_title("current-trial sensitivity at t = 0 (LTI)", fontsize=9)
+    ax.set_xlabel("trials k")
+    ax.set_ylabel("amplification ||T^k||_2 (lower bound)")
+    ax.set_title(f"{report.law}: {report.verdict} (||T||_2 = {report.norm_bound:.4g}, "
+                 f"rate {report.growth_rate:.4g} / trial)", fontsize=9)
+    ax = axes[1]
+    if "omega" in curves and "symbol" in curves:
+        hz = np.asarray(curves["omega"]) / (2 * np.pi)
+        ax.semilogx(hz[1:], np.asarray(curves["symbol"])[1:], lw=1.2, color="C1",
+                    label="learning map (frozen time, worst over t)")
+    if "sensitivity" in curves:
+        ax.semilogx(np.asarray(curves["sensitivity_omega"]) / (2 * np.pi),
+                    curves["sensitivity"], lw=1.0, color="C2", ls=":",
+                    label="in-trial sensitivity sigma_max S (t = 0)")
+    ax.axhline(1.0, color="k", lw=0.6, ls="--")
+    ax.set_xlabel("frequency f (Hz)")
+    ax.set_ylabel("spectral radius / gain (-)")
+    ax.set_title("per-trial factor by frequency", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     path = Path(path)
     with atomic_path(path) as tmp:
@@ -58,9 +65,13 @@ def analysis_figure(report: ConvergenceReport, path: str | Path) -> Path:
 
 
 def write_analysis(
-    reports: Sequence[ConvergenceReport], run_dir: str | Path, *, figures: bool = True
+    reports: Sequence[ConvergenceReport], run_dir: str | Path, *, figures: bool = True,
+    predictions: dict | None = None,
 ) -> Path:
     """Write ``analysis.json`` (and ``analysis_<law>.png``) into ``run_dir``.
+
+    ``predictions`` (law -> predicted ``input_change`` per trial) are stored beside the
+    verdicts, for the predicted-vs-observed figure of the report.
 
     Returns
     -------
@@ -69,6 +80,9 @@ def write_analysis(
     """
     out = Path(run_dir)
     data = {"laws": {r.law: r.to_dict() for r in reports}}
+    for law, values in (predictions or {}).items():
+        if law in data["laws"]:
+            data["laws"][law]["predicted_input_change"] = list(values)
     path = out / "analysis.json"
     atomic_write_text(path, json.dumps(data, indent=2, allow_nan=True) + "\n")
     if figures:
@@ -79,21 +93,19 @@ def write_analysis(
 
 def format_table(reports: Sequence[ConvergenceReport]) -> str:
     """A fixed-width table of the verdicts, one row per law (for the CLI)."""
-    head = ("law", "mode", "rho(T)", "||T||_2", "converges", "monotonic", "contraction",
-            "asymptotic", "worst case")
+    head = ("law", "mode", "verdict", "||T||_2", "rate/trial", "peak ||T^k||", "symbol rate",
+            "rho(T)")
     rows = [head]
     for r in reports:
-        wc = "-"
-        if r.worst_case is not None:
-            corners = r.worst_case.corners
-            rho = max(c["spectral_radius"] for c in corners)
-            norm = max(c["norm_bound"] for c in corners)
-            wc = f"{r.worst_case.worst_corner} (rho {rho:.4g}, ||T|| {norm:.4g})"
-        rows.append((r.law, r.mode, f"{r.spectral_radius:.6g}", f"{r.norm_bound:.6g}",
-                     "yes" if r.converges else "no", "yes" if r.monotonic else "no",
-                     f"{r.predicted_contraction:.6g}", f"{r.asymptotic_rate:.4g}", wc))
+        tr = r.transient or {}
+        rows.append((r.law, r.mode, r.verdict or ("yes" if r.converges else "no"),
+                     f"{r.norm_bound:.4g}", f"{r.growth_rate:.4g}",
+                     f"{tr.get('peak', float('nan')):.3g} @ {tr.get('peak_trial', '-')}",
+                     f"{r.asymptotic_rate:.4g}",
+                     "-" if not np.isfinite(r.spectral_radius) else f"{r.spectral_radius:.6g}"))
     widths = [max(len(row[i]) for row in rows) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
              for row in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
+    lines += [f"  {r.law}: {r.verdict_text}" for r in reports if r.verdict_text]
     return "\n".join(lines)

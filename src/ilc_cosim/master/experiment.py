@@ -6,6 +6,7 @@ report only read it (or the run directory written by :mod:`ilc_cosim.results.run
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -171,9 +172,12 @@ class Experiment:
         cfg = self.config
         n = len(cfg.plant.outputs)
         dt = cfg.trial.step
+        limits = combined_limits(getattr(handle.plant, "input_limits", None),
+                                 cfg.plant.input_limits, n)
         runner = TrialRunner(
             handle.plant, law, r[:, :n], rd[:, :n], dt,
             has_velocity=bool(cfg.plant.velocities), compiled=self.compiled,
+            input_limits=limits,
         )
         u_ff = np.zeros((len(t), n))
         trials: list[TrialResult] = []
@@ -184,6 +188,7 @@ class Experiment:
             for k in range(1, cfg.iterations + 1):
                 trial = runner.run(u_ff, k)
                 m = trial_metrics(trial, t, r, cfg.plant, dt)
+                m = dataclasses.replace(m, saturated=runner.saturated_samples())
                 trials.append(trial)
                 metrics.append(m)
                 if k == 1:
@@ -194,7 +199,10 @@ class Experiment:
                 verdict = _judge(metrics, cfg, k)
                 if verdict is not None:
                     break
-                u_ff = runner.next_input(trial)
+                u_next = runner.next_input(trial)
+                metrics[-1] = dataclasses.replace(
+                    m, input_change=float(np.linalg.norm(u_next - u_ff)))
+                u_ff = u_next
         finally:
             if bar is not None:
                 bar.close()
@@ -206,6 +214,25 @@ class Experiment:
                 len(trials),
             )
         return LawResult(law, tuple(trials), tuple(metrics), verdict)
+
+
+def combined_limits(declared: tuple | None, configured: tuple[float, ...] | None, n: int
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The tighter of the plant's declared ``(lo, hi)`` and the configured symmetric limits.
+
+    Returns ``(lo, hi)`` arrays of ``n`` values (may be infinite), or None without limits.
+    """
+    if declared is None and configured is None:
+        return None
+    lo = np.full(n, -np.inf)
+    hi = np.full(n, np.inf)
+    if declared is not None:
+        lo = np.maximum(lo, np.broadcast_to(np.asarray(declared[0], float), (n,)))
+        hi = np.minimum(hi, np.broadcast_to(np.asarray(declared[1], float), (n,)))
+    if configured is not None:
+        lim = np.broadcast_to(np.asarray(configured, float), (n,))
+        lo, hi = np.maximum(lo, -lim), np.minimum(hi, lim)
+    return lo, hi
 
 
 def _progress(total: int, name: str, quiet: bool):

@@ -243,7 +243,7 @@ class IsolatedFmuPlant:
     # -- per-trial protocol ---------------------------------------------------------------
     def trial_session(self, law: Any, r: np.ndarray, rd: np.ndarray, dt: float, *,
                       has_velocity: bool, compiled: bool = True,
-                      native: bool = True) -> RemoteTrials:
+                      native: bool = True, input_limits: tuple | None = None) -> RemoteTrials:
         """Set up, in the worker, the trials of ``law`` (see :class:`RemoteTrials`).
 
         Starts a fresh worker if the previous one died.
@@ -260,7 +260,7 @@ class IsolatedFmuPlant:
             fd = -1
             msg = ("session", name, layout, law, np.ascontiguousarray(r),
                    np.ascontiguousarray(rd), float(dt), bool(has_velocity), bool(compiled),
-                   bool(native))
+                   bool(native), input_limits)
             native = self._request(msg, f"setting up the trials of law {law.name!r}",
                                    deadline=time.monotonic() + self.timeout)
         finally:
@@ -375,11 +375,12 @@ def _serve(op: str, msg: tuple, plant: Any, y: np.ndarray, runner: Any) -> tuple
     if op == "session":
         from ilc_cosim.master.trial import TrialRunner
 
-        _, name, layout, law, r, rd, dt, has_velocity, compiled, native = msg
+        _, name, layout, law, r, rd, dt, has_velocity, compiled, native, limits = msg
         with open(name, "r+b") as fh:
             buf = mmap.mmap(fh.fileno(), 0)
         runner = TrialRunner(plant, law, r, rd, dt, has_velocity=has_velocity,
-                             compiled=compiled, native=native, buffers=_views(buf, layout))
+                             compiled=compiled, native=native, buffers=_views(buf, layout),
+                             input_limits=limits)
         return runner.native, runner
     if op == "run":
         with warnings.catch_warnings(record=True) as record:

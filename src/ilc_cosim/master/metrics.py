@@ -30,6 +30,12 @@ class TrialMetrics:
         First time and signal that went non-finite, if any.
     failure : str or None
         The FMU failure that ended the trial early, if any.
+    saturated : int
+        Samples at which an input sat on a plant (actuator) limit.
+    input_change : float
+        ``||u_ff_next - u_ff||_2`` over the whole trial (all inputs, input units): the
+        change the between-trial update made (NaN for the last trial). Its ratio over
+        successive trials is the observed learning rate the analysis predicts.
     """
 
     iteration: int
@@ -41,6 +47,8 @@ class TrialMetrics:
     max_tracked_error: float
     nonfinite: str | None = None
     failure: str | None = None
+    saturated: int = 0
+    input_change: float = float("nan")
 
 
 def first_nonfinite(t: np.ndarray, arrays: dict[str, tuple[np.ndarray, tuple[str, ...]]]

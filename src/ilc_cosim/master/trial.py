@@ -87,6 +87,9 @@ class TrialRunner:
         reference implementation) even for an FMU.
     buffers : dict of ndarray or None
         Preallocated signal buffers (``y, u, u_ff, e, de, kp, kd``), e.g. shared memory.
+    input_limits : (lo, hi) or None
+        Actuator limits per input (arrays of ``n``, may be infinite); default: the
+        plant's own ``input_limits`` attribute, if any.
 
     Notes
     -----
@@ -95,10 +98,11 @@ class TrialRunner:
     worker process, over buffers shared with this runner.
 
     **Input limits.** A plant may declare ``input_limits = (lo, hi)`` (an FMU: the
-    ``min``/``max`` of its input variables). When any is finite, trials run the Python
-    loop, an input beyond the limits is clipped before it is applied, the clipped input
-    is what is recorded (and learned from), and an :class:`InputLimitWarning` names the
-    law, the trial, the input and how often (once per law).
+    ``min``/``max`` of its input variables; any plant: ``plant.input_limits`` of the
+    experiment). The limits are compiled into the law's per-step function (so the C loop
+    keeps running): an input beyond them is clipped before it is applied, the clipped
+    input is what is recorded (and learned from), and an :class:`InputLimitWarning` names
+    the law, the trial, the input and how often (once per law).
     """
 
     def __init__(
@@ -113,6 +117,7 @@ class TrialRunner:
         compiled: bool = True,
         native: bool = True,
         buffers: dict[str, np.ndarray] | None = None,
+        input_limits: tuple | None = None,
     ) -> None:
         self.plant = plant
         self.law = law
@@ -123,13 +128,16 @@ class TrialRunner:
         n_samples, n = self.r.shape
         self.n = n
         ny = len(plant.output_names)
-        self._limits = _finite_limits(getattr(plant, "input_limits", None), n)
+        if input_limits is None:
+            input_limits = getattr(plant, "input_limits", None)
+        self._limits = _finite_limits(input_limits, n)
         self._clip_warned = False
+        self._iteration = 0
         self._remote = None
         if hasattr(plant, "trial_session"):
             self._remote = plant.trial_session(law, self.r, self.rd, self.dt,
                                                has_velocity=has_velocity, compiled=compiled,
-                                               native=native)
+                                               native=native, input_limits=self._limits)
             buffers = self._remote.buffers
         self._buffers = buffers if buffers is not None else {
             "y": np.empty((n_samples, ny)),
@@ -147,9 +155,8 @@ class TrialRunner:
         if self._remote is not None:
             return
         b = self._buffers
-        step_fn = law.step_function(n)
-        if (compiled and native and hasattr(plant, "native_interface")
-                and self._limits is None):
+        step_fn = law.step_function(n, None if self._limits is None else self._limits[:2])
+        if compiled and native and hasattr(plant, "native_interface"):
             from ilc_cosim.master.native_loop import CompiledTrialLoop
 
             try:
@@ -200,6 +207,7 @@ class TrialRunner:
         """
         self._fill_nan()
         self.plant.reset()
+        self._iteration = iteration
         if self._native is not None:
             return self._run_native()
         return self._run_python(iteration)
@@ -210,11 +218,25 @@ class TrialRunner:
             plant.native_interface(), n=self.n, has_velocity=self.has_velocity, dt=self.dt,
             r=self.r, rd=self.rd, buffers=self._buffers,
         )
+        self._check_clipped()
         try:
             plant.finish_native(t, fail)
         except FmuError as exc:
             return str(exc)
         return None
+
+    def saturated_samples(self) -> int:
+        """Samples of the last trial at which an input sat on a plant limit."""
+        if self._limits is None:
+            return 0
+        lo, hi = self._limits[:2]
+        u = self._buffers["u"]
+        return int(np.count_nonzero(np.any((u <= lo) | (u >= hi), axis=1)))
+
+    def _check_clipped(self) -> None:
+        count = self.saturated_samples()
+        if count:
+            self._warn_clipped(self._iteration, count)
 
     def _row_views(self) -> tuple[list, ...]:
         """Per-sample views of the buffers, made once so the loop allocates no arrays."""
@@ -229,7 +251,6 @@ class TrialRunner:
 
     def _run_python(self, iteration: int) -> str | None:
         y, y_pos, y_vel, r, rd, e, de, u = self._row_views()
-        limits, clipped = self._limits, 0
         plant, law_step, dt = self.plant, self._law_step, self.dt
         last = len(y) - 1
         subtract, divide = np.subtract, np.divide
@@ -246,22 +267,19 @@ class TrialRunner:
                     subtract(e[k], e[k - 1], out=de[k])
                     divide(de[k], dt, out=de[k])
                 law_step(k)
-                if limits is not None:
-                    clipped += _clip(u[k], limits)
                 if k < last:
                     plant.step(u[k], dt)
         except FmuError as exc:  # an FMU failure ends the trial, not the run
             return str(exc)
         finally:
-            if clipped:
-                self._warn_clipped(iteration, clipped)
+            self._check_clipped()
         return None
 
     def _warn_clipped(self, iteration: int, count: int) -> None:
         if self._clip_warned:
             return
         self._clip_warned = True
-        lo, hi, *_ = self._limits
+        lo, hi = self._limits
         u = self._buffers["u"]
         names = getattr(self.plant, "input_names", ())
         at = [f"{names[j] if j < len(names) else j} in [{lo[j]:g}, {hi[j]:g}]"
@@ -279,13 +297,13 @@ class TrialRunner:
         if self._increment is None and self.law.learns_between_trials:
             self._increment = self.law.increment_function(self.n, self.r.shape[0])
         return self.law.update(
-            trial.u, trial.e, trial.de, self.dt, self._increment
+            trial.u, trial.e, trial.de, self.dt, self._increment, u_ff=trial.u_ff
         )
 
 
 
 def _finite_limits(limits: tuple | None, n: int) -> tuple | None:
-    """``(lo, hi, below, above)`` work arrays when a limit is finite, else None."""
+    """``(lo, hi)`` arrays when a limit is finite, else None."""
     if limits is None:
         return None
     lo = np.asarray(limits[0], dtype=float).reshape(-1)
@@ -293,15 +311,4 @@ def _finite_limits(limits: tuple | None, n: int) -> tuple | None:
     if lo.shape != (n,) or hi.shape != (n,) or not (np.isfinite(lo).any()
                                                      or np.isfinite(hi).any()):
         return None
-    return lo, hi, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-
-
-def _clip(uk: np.ndarray, limits: tuple) -> int:
-    """Clip ``uk`` into the limits in place; 1 if anything was clipped (no allocation)."""
-    lo, hi, below, above = limits
-    np.less(uk, lo, out=below)
-    np.greater(uk, hi, out=above)
-    if below.any() or above.any():
-        np.clip(uk, lo, hi, out=uk)
-        return 1
-    return 0
+    return lo, hi

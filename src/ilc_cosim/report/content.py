@@ -84,15 +84,18 @@ def report_content(run: RunData) -> ReportContent:
     if analysis:
         rows = []
         for a in analysis["laws"].values():
-            wc = a.get("worst_case") or {}
-            rows.append([a["law"], a["mode"], _fmt(a["spectral_radius"]), _fmt(a["norm_bound"]),
-                         "yes" if a["converges"] else "no", "yes" if a["monotonic"] else "no",
-                         _fmt(a["predicted_contraction"]), _fmt(a.get("asymptotic_rate")),
-                         str(wc.get("worst_corner", "-"))])
+            tr = a.get("transient") or {}
+            rows.append([a["law"], a["mode"], str(a.get("verdict", "-")),
+                         _fmt(a["norm_bound"]), _fmt(a.get("growth_rate")),
+                         f"{_fmt(tr.get('peak'))} (trial {tr.get('peak_trial', '-')})",
+                         _fmt(a.get("asymptotic_rate"))])
         tables.append((
-            "Convergence analysis (linearised along the reference; see analysis.json)",
-            ["law", "mode", "spectral radius", "norm bound", "converges", "monotonic",
-             "contraction / trial", "asymptotic rate", "worst gain corner"], rows))
+            "Convergence analysis (the whole law linearised along the reference; "
+            "||T||_2: largest one-trial factor of the stored-input change; rate: growth "
+            "per trial it settles to; peak: largest ||T^k|| over the horizon; symbol: "
+            "frozen-time frequency-domain rate)",
+            ["law", "mode", "verdict", "||T||_2", "rate / trial", "peak ||T^k||",
+             "symbol rate"], rows))
     return ReportContent(
         title=f"ilc-cosim report: {info['name']}",
         summary=summary,

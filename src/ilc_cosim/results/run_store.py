@@ -79,7 +79,13 @@ def _law_json(lr) -> dict:
         "forgetting": law.forgetting,
         "q_filter": _jsonable(law.q_filter),
         "input_limit": _jsonable(law.input_limit),
+        "feedback": _jsonable(law.feedback),
         "verdict": _jsonable(lr.verdict),
+        "learning": {
+            "input_change": [m.input_change if np.isfinite(m.input_change) else None
+                             for m in lr.metrics],
+            "saturated_samples": [m.saturated for m in lr.metrics],
+        },
     }
 
 

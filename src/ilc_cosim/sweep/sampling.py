@@ -21,7 +21,12 @@ from typing import Any
 
 import numpy as np
 
-from ilc_cosim.config import ExperimentConfig, paper_toml_text, parse_experiment
+from ilc_cosim.config import (
+    BUILTIN_EXPERIMENTS,
+    ExperimentConfig,
+    builtin_toml_text,
+    parse_experiment,
+)
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.sweep.spec import SweepSpec, VaryEntry
 
@@ -74,8 +79,9 @@ def _law_name(table: Mapping[str, Any]) -> str:
 
 
 def _base_experiment(spec: SweepSpec) -> tuple[dict, str, ExperimentConfig]:
-    if spec.base == "paper":
-        data, source = tomllib.loads(paper_toml_text()), "ilc_cosim/data/paper.toml"
+    if spec.base in BUILTIN_EXPERIMENTS:
+        data = tomllib.loads(builtin_toml_text(spec.base))
+        source = f"ilc_cosim/data/{BUILTIN_EXPERIMENTS[spec.base]}"
     else:
         source = spec.base
         try:

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ilc_cosim.config import check_keys, read_toml
+from ilc_cosim.config import BUILTIN_EXPERIMENTS, check_keys, read_toml
 from ilc_cosim.exceptions import ConfigError
 
 __all__ = ["VaryEntry", "SweepSpec", "parse_sweep", "load_sweep", "KINDS", "TARGETS"]
@@ -221,7 +221,8 @@ class SweepSpec:
     Parameters
     ----------
     base : str
-        ``"paper"`` or an absolute path to the base experiment TOML.
+        A built-in experiment name (``"paper"``, ``"paper-literal"``) or an absolute path
+        to the base experiment TOML.
     name : str
         Sweep name.
     seed : int
@@ -356,7 +357,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<dict>") -> SweepSpec:
     base = _get(data, "base", str, "a string ('paper' or a path)", source)
     if base is None:
         raise ConfigError(f"{source}: base: missing (an experiment TOML path or 'paper')")
-    if base != "paper" and not Path(base).is_absolute():
+    if base not in BUILTIN_EXPERIMENTS and not Path(base).is_absolute():
         root = Path(source).parent if source not in ("<dict>", "<python>") else Path.cwd()
         base = str((root / base).resolve())
     vary = data.get("vary", [])
