@@ -1,24 +1,29 @@
 """Command-line interface: a thin layer over the library.
 
 Exit codes: 0 success; 1 a law diverged (or a check failed); 2 bad input (configuration,
-FMU, files), with a one-line reason on stderr.
+FMU, files, output folders), 3 an FMU failed (verdict ``fmu_error``: an FMI error, a
+crash, a hang, ``exit()``), 130 interrupted (Ctrl-C; completed trials are saved). Every
+failure is one line on stderr; ``--debug`` adds the traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from ilc_cosim.exceptions import IlcError
+from ilc_cosim.exceptions import FmuFailure, IlcError, RunInterrupted
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_FMU, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 __all__ = ["main"]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from ilc_cosim.master.experiment import run_experiment
-    from ilc_cosim.results.run_store import check_run_target, load_run, save_run
+    from ilc_cosim.results.run_store import load_run, save_run
 
     cfg = _experiment(args.experiment)
     if args.iterations is not None:
@@ -26,8 +31,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         cfg = dataclasses.replace(cfg, iterations=args.iterations)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
-    check_run_target(out.resolve(), overwrite=args.overwrite)  # refuse before running
-    result = run_experiment(cfg, quiet=args.quiet)
+    report_dir = Path(args.report_dir) if args.report_dir else Path("reports") / cfg.name
+    _preflight(cfg, out, args.overwrite, () if args.no_report else (report_dir,))
+    try:
+        result = run_experiment(cfg, quiet=args.quiet)
+    except RunInterrupted as stop:
+        if stop.result is None:
+            print("interrupted before any trial completed; nothing saved", file=sys.stderr)
+        else:
+            save_run(stop.result, out, overwrite=args.overwrite)
+            kept = ", ".join(f"{lr.law.name} {len(lr.trials)}" for lr in stop.result.laws)
+            print(f"interrupted: completed trials saved to {out} ({kept})", file=sys.stderr)
+        return EXIT_INTERRUPTED
     save_run(result, out, overwrite=args.overwrite)
     print(f"run written to {out}")
     if not args.no_analysis and cfg.plant.fmu is None:
@@ -40,15 +55,31 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not args.no_report:
         from ilc_cosim.report import write_report
 
-        report_dir = Path(args.report_dir) if args.report_dir else Path("reports") / cfg.name
         written = write_report(load_run(out), report_dir, formats=("html", "pdf"))
         for path in written:
             print(f"report written to {path}")
+    failed = [lr for lr in result.laws if lr.verdict.status == "fmu_error"]
+    if failed:
+        print(f"error: law {failed[0].law.name!r}: the FMU failed: {failed[0].verdict.reason}",
+              file=sys.stderr)
+        return EXIT_FMU
     if not result.ok:
         bad = next(lr for lr in result.laws if not lr.verdict.ok)
         print(f"error: law {bad.law.name!r} diverged: {bad.verdict.reason}", file=sys.stderr)
-        return 1
-    return 0
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _preflight(cfg, out: Path, overwrite: bool, report_dirs: tuple[Path, ...]) -> None:
+    """Refuse, before anything runs, what would fail later: a taken run directory, invalid
+    plant parameters, unwritable output folders, results too large for disk or memory."""
+    from ilc_cosim.master.plant_setup import check_parameters
+    from ilc_cosim.results.budget import check_run_resources
+    from ilc_cosim.results.run_store import check_run_target
+
+    check_run_target(out.resolve(), overwrite=overwrite)
+    check_parameters(cfg.plant)
+    check_run_resources(cfg, out, report_dirs)
 
 
 def _experiment(path: str | None):
@@ -139,8 +170,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     spec = load_sweep(args.sweep)
     out_dir = Path(args.out) if args.out else Path("sweeps") / spec.name
-    result = run_sweep(spec, out_dir=out_dir, executor=args.executor or "local",
-                       workers=args.workers, scheduler=args.scheduler, quiet=args.quiet)
+    try:
+        result = run_sweep(spec, out_dir=out_dir, executor=args.executor or "local",
+                           workers=args.workers, scheduler=args.scheduler, quiet=args.quiet)
+    except KeyboardInterrupt:
+        from ilc_cosim.sweep.store import load_points
+
+        n = len(load_points(out_dir))
+        print(f"interrupted: {n} finished points are saved in {out_dir}; rerun the same "
+              "command to compute the others", file=sys.stderr)
+        return EXIT_INTERRUPTED
     n = len(result.points) + len(result.missing)
     print(f"sweep written to {result.out_dir} ({len(result.computed)} of {n} points "
           f"computed now)")
@@ -160,9 +199,17 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ilc-cosim", description="Iterative learning control by co-simulation."
     )
+    p.add_argument("--debug", action="store_true",
+                   help="print the traceback of an error (default: one line)")
+    common = argparse.ArgumentParser(add_help=False)  # --debug after the command too
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help=argparse.SUPPRESS)
     sub = p.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="run an experiment (default: the paper's)")
+    def add_parser(name: str, **kw) -> argparse.ArgumentParser:
+        return sub.add_parser(name, parents=[common], **kw)
+
+    run = add_parser("run", help="run an experiment (default: the paper's)")
     run.add_argument("experiment", nargs="?", help="experiment TOML file (default: paper)")
     run.add_argument("--out", help="run directory (default: runs/<name>)")
     run.add_argument("--report-dir", help="report directory (default: reports/<name>)")
@@ -174,33 +221,33 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_cmd_run)
 
-    analyze = sub.add_parser("analyze", help="convergence analysis of an experiment's laws")
+    analyze = add_parser("analyze", help="convergence analysis of an experiment's laws")
     analyze.add_argument("experiment", nargs="?", help="experiment TOML file (default: paper)")
     analyze.add_argument("--out", help="run directory for analysis.json (default: runs/<name>)")
     analyze.add_argument("--strict", action="store_true",
                          help="exit 1 unless every law is guaranteed to converge")
     analyze.set_defaults(func=_cmd_analyze)
 
-    build = sub.add_parser("build-fmu", help="generate and compile the built-in model's FMU")
+    build = add_parser("build-fmu", help="generate and compile the built-in model's FMU")
     build.add_argument("--model", default="robot3r")
     build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2)
     build.add_argument("--n-substeps", type=int, default=1)
     build.add_argument("--out", help="FMU path (default: the cached fmus/ location)")
     build.set_defaults(func=_cmd_build_fmu)
 
-    init = sub.add_parser("init", help="write a commented experiment template")
+    init = add_parser("init", help="write a commented experiment template")
     init.add_argument("file")
     init.add_argument("--overwrite", action="store_true")
     init.set_defaults(func=_cmd_init)
 
-    report = sub.add_parser("report",
+    report = add_parser("report",
                             help="write the HTML/PDF report of a run or sweep directory")
     report.add_argument("run_dir")
     report.add_argument("--out", help="report directory (default: reports/<name>)")
     report.add_argument("--format", nargs="+", choices=("html", "pdf"), default=["html", "pdf"])
     report.set_defaults(func=_cmd_report)
 
-    baseline = sub.add_parser("baseline", help="save or check a regression baseline of a run")
+    baseline = add_parser("baseline", help="save or check a regression baseline of a run")
     baseline.add_argument("action", choices=("save", "check"))
     baseline.add_argument("run_dir")
     baseline.add_argument("baseline_dir")
@@ -209,7 +256,7 @@ def _parser() -> argparse.ArgumentParser:
     baseline.add_argument("--plot", help="check only: write baseline-vs-current PNG here")
     baseline.set_defaults(func=_cmd_baseline)
 
-    sweep = sub.add_parser("sweep", help="run a parameter sweep / Monte Carlo study")
+    sweep = add_parser("sweep", help="run a parameter sweep / Monte Carlo study")
     sweep.add_argument("sweep", help="sweep TOML file")
     sweep.add_argument("--executor", choices=["local", "dask", "serial"], default=None)
     sweep.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
@@ -221,13 +268,33 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
+    """Run the CLI with ``argv`` (default ``sys.argv[1:]``); return the exit code.
+
+    0 success, 1 a law diverged / a check failed, 2 bad input, 3 an FMU failed,
+    130 interrupted; an error is one line on stderr (``--debug``: with its traceback).
+    """
     args = _parser().parse_args(argv)
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        return _fail(args, "interrupted", EXIT_INTERRUPTED)
+    except FmuFailure as exc:
+        return _fail(args, f"error: {exc}", EXIT_FMU)
     except (IlcError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(args, f"error: {exc}", EXIT_BAD_INPUT)
+    except Exception as exc:  # a bug: still one line, the traceback with --debug
+        return _fail(args, f"error: internal error: {type(exc).__name__}: {exc} (rerun with "
+                     "--debug for the traceback)", EXIT_FAILED)
+
+
+def _fail(args: argparse.Namespace, message: str, code: int) -> int:
+    """Print ``message`` (its first line only, unless ``--debug``) and return ``code``."""
+    if getattr(args, "debug", False):
+        traceback.print_exc()
+        print(message, file=sys.stderr)
+    else:
+        print((message.splitlines() or [""])[0], file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

@@ -15,6 +15,9 @@ __all__ = [
     "BuildError",
     "DivergenceError",
     "RegressionError",
+    "FmuFailure",
+    "OutputError",
+    "RunInterrupted",
     "IlcWarning",
     "ConvergenceWarning",
     "InitialConditionWarning",
@@ -37,6 +40,15 @@ class FmuError(IlcError, RuntimeError):
     """An FMU could not be loaded, is unsuitable, or an FMI call failed."""
 
 
+class FmuFailure(FmuError):
+    """An FMU failed while running: an FMI call failed, it crashed, hung, called
+    ``exit()`` or exceeded its memory limit (the CLI's exit code 3)."""
+
+
+class OutputError(IlcError, OSError):
+    """An output folder or file cannot be written (read-only, full disk, too small)."""
+
+
 class BuildError(IlcError, RuntimeError):
     """Generating or compiling C code (an FMU or a compiled function) failed."""
 
@@ -47,6 +59,25 @@ class DivergenceError(IlcError, RuntimeError):
 
 class RegressionError(IlcError, ValueError):
     """A regression baseline is missing or malformed."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """The user interrupted a run (Ctrl-C); ``result`` holds the trials completed so far.
+
+    Deliberately *not* an :class:`IlcError`: it derives from :class:`KeyboardInterrupt`
+    so that no ``except Exception`` handler swallows an interruption.
+
+    Parameters
+    ----------
+    result : object
+        The partial :class:`~ilc_cosim.master.ExperimentResult` (laws with at least one
+        completed trial; verdict status ``"interrupted"`` for the law that was running),
+        or None if no trial completed.
+    """
+
+    def __init__(self, result: object = None) -> None:
+        super().__init__("interrupted")
+        self.result = result
 
 
 class IlcWarning(UserWarning):

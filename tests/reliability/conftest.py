@@ -59,3 +59,31 @@ def misbehave_experiment(fmu: Path, mode: str = "none", *, fail_at: float = 0.05
         "reference": {"signals": {"y": "0.1*(1 - cos(10*pi*t))"}},
         "laws": [{"name": f"pd{i}", "type": "pd", "kp": 5.0, "kd": 2.0} for i in range(laws)],
     }
+
+
+@pytest.fixture()
+def fmu_cache(tmp_path_factory: pytest.TempPathFactory, build_robot3r_fmu, monkeypatch) -> Path:
+    """A private FMU cache holding the session's Robot3R FMU (never the repository's
+    ``fmus/``); child processes inherit ``ILC_COSIM_FMU_DIR``."""
+    import shutil
+
+    from ilc_cosim.export import fmu_file_name
+
+    root = tmp_path_factory.mktemp("fmu_cache")
+    shutil.copy(build_robot3r_fmu(2, 1), root / fmu_file_name("Robot3R", 2, 1))
+    monkeypatch.setenv("ILC_COSIM_FMU_DIR", str(root))
+    return root
+
+
+def small_paper_toml(backend: str = "fmu", *, duration: float = 0.2, iterations: int = 4,
+                     parameters: str = "m_pl = 0.0") -> str:
+    """The paper experiment shortened (0.2 s trials, 4 iterations, aligned start), with
+    ``parameters`` (TOML lines) as its ``[plant.parameters]``."""
+    from ilc_cosim.config import paper_toml_text
+
+    return (paper_toml_text()
+            .replace('backend = "fmu"', f'backend = "{backend}"')
+            .replace("duration = 10.0", f"duration = {duration!r}")
+            .replace("iterations = 30", f"iterations = {iterations}")
+            .replace("align_start = false", "align_start = true")
+            .replace("m_pl = 0.0", parameters, 1))

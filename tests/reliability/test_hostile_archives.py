@@ -165,3 +165,98 @@ def test_safe_extract_writes_only_inside_and_cleans_up_on_refusal(misbehave_fmu,
     with pytest.raises(FmuError):
         safe_extract(misbehave_fmu, ArchiveLimits(max_members=1))
     assert _extracted() == before
+
+
+# -- round 2: encrypted / unsupported members, split bombs --------------------------------
+def _patch_member(path: Path, name: str, *, flag: int = 0, method: int | None = None) -> None:
+    """Set ``flag`` bits and/or the compression ``method`` of member ``name`` by hand, in
+    its local header and its central-directory entry (zipfile refuses to write them)."""
+    data = bytearray(path.read_bytes())
+    with zipfile.ZipFile(path) as zf:
+        local = zf.getinfo(name).header_offset
+    central = data.index(b"PK\x01\x02")  # the first central-directory entry
+    entries = []
+    while central >= 0:
+        n = int.from_bytes(data[central + 28:central + 30], "little")
+        entries.append((central, bytes(data[central + 46:central + 46 + n]).decode()))
+        central = data.find(b"PK\x01\x02", central + 46 + n)
+    (c_off,) = [off for off, member in entries if member == name]
+    for flag_at, method_at in ((local + 6, local + 8), (c_off + 8, c_off + 10)):
+        bits = int.from_bytes(data[flag_at:flag_at + 2], "little") | flag
+        data[flag_at:flag_at + 2] = bits.to_bytes(2, "little")
+        if method is not None:
+            data[method_at:method_at + 2] = method.to_bytes(2, "little")
+    path.write_bytes(bytes(data))
+
+
+_TARGETS = {"md": "modelDescription.xml", "resource": "resources/data.txt", "binary": None}
+
+
+def _hostile_member_fmu(parts, tmp_path: Path, target: str, kind: str) -> tuple[Path, str]:
+    out = tmp_path / "Hostile.fmu"
+    name = _TARGETS[target] or parts["binary"]
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_STORED) as zf:
+        zf.writestr("modelDescription.xml", parts["md"].encode())
+        zf.write(parts["lib"], parts["binary"])
+        zf.writestr("resources/data.txt", b"some resource")
+    if kind == "encrypted":
+        _patch_member(out, name, flag=0x1)
+    else:
+        _patch_member(out, name, method=99)  # 99: AES (WinZip), which zipfile cannot read
+    return out, name
+
+
+@pytest.mark.parametrize("kind", ["encrypted", "method99"])
+@pytest.mark.parametrize("target", list(_TARGETS))
+def test_encrypted_or_unsupported_member_is_refused_by_name(
+    misbehave_parts, tmp_path, target, kind
+) -> None:
+    fmu, name = _hostile_member_fmu(misbehave_parts, tmp_path, target, kind)
+    before = _extracted()
+    expected = "is encrypted" if kind == "encrypted" else "compression method 99"
+    with pytest.raises(FmuError, match=rf"Hostile\.fmu: archive member '{name}' .*{expected}"):
+        _open(fmu)
+    assert _extracted() == before
+
+
+@pytest.mark.parametrize("isolated", [False, True], ids=["in-process", "isolated"])
+def test_cli_refuses_an_encrypted_member_in_one_line(
+    misbehave_parts, tmp_path, capsys, isolated
+) -> None:
+    from conftest import misbehave_experiment
+    from tomli_w_fallback import dumps
+
+    from ilc_cosim.cli import main
+
+    fmu, name = _hostile_member_fmu(misbehave_parts, tmp_path, "binary", "encrypted")
+    toml = tmp_path / "x.toml"
+    toml.write_text(dumps(misbehave_experiment(fmu, isolated=isolated)))
+    code = main(["run", str(toml), "--out", str(tmp_path / "run"), "--no-report", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and name in lines[0] and "encrypted" in lines[0], err
+    assert "Traceback" not in err and "ZipInfo" not in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_split_zip_bomb_is_refused_by_the_whole_archive_ratio(misbehave_parts, tmp_path):
+    # 300 members of 1 MiB of zeros: each exactly at the per-member threshold (exempt from
+    # the per-member ratio), 300 MiB in total (under MAX_TOTAL_SIZE), ~0.3 MB of archive
+    p = misbehave_parts
+    files = {"modelDescription.xml": p["md"].encode(), p["binary"]: p["lib"]}
+    zeros = bytes(archive.RATIO_MIN_SIZE)
+    files.update({f"resources/part{i:04d}": zeros for i in range(300)})
+    fmu = zip_fmu(files, tmp_path / "Split.fmu")
+    before = _extracted()
+    with pytest.raises(FmuError, match=r"Split\.fmu: the archive expands from \d+ to 314\d+ "
+                                       r"bytes, a ratio of \d+:1 over all 302 members"):
+        _open(fmu)
+    assert _extracted() == before
+
+
+def test_whole_archive_ratio_lets_the_real_fmus_through(misbehave_fmu, build_robot3r_fmu):
+    for fmu in (misbehave_fmu, build_robot3r_fmu()):
+        total = sum(i.file_size for i, _ in archive.check_archive(fmu))
+        # the real FMUs compress 2-10:1, far from MAX_RATIO
+        assert total / fmu.stat().st_size < archive.MAX_RATIO / 10

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ilc_cosim.config import ExperimentConfig
-from ilc_cosim.exceptions import InitialConditionWarning
+from ilc_cosim.exceptions import InitialConditionWarning, RunInterrupted
 from ilc_cosim.learning.law import LearningLaw
 from ilc_cosim.master.metrics import TrialMetrics, trial_metrics
 from ilc_cosim.master.plant_setup import PlantHandle, open_plant
@@ -30,7 +30,9 @@ class Verdict:
 
     Attributes
     ----------
-    status : {"converged", "iteration_limit", "diverged"}
+    status : {"converged", "iteration_limit", "diverged", "fmu_error", "interrupted"}
+        ``"fmu_error"``: the FMU failed (an FMI error, a crash, a hang, ``exit()``);
+        ``"interrupted"``: the user stopped the run (Ctrl-C) after ``iterations`` trials.
     reason : str
         One line, e.g. ``"max |e| 3.1e+02 rad exceeds 100 x the first trial's"``.
     iterations : int
@@ -43,8 +45,8 @@ class Verdict:
 
     @property
     def ok(self) -> bool:
-        """False when the law diverged."""
-        return self.status != "diverged"
+        """False when the law diverged, the FMU failed or the run was interrupted."""
+        return self.status not in ("diverged", "fmu_error", "interrupted")
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,9 @@ class ExperimentResult:
 
 ProgressFactory = Callable[[int, str], object]
 
+#: what the generated FMUs log when a step makes the state non-finite (ilc_core.h)
+_NONFINITE_STATE = "became non-finite"
+
 
 class Experiment:
     """Runs an :class:`ExperimentConfig`.
@@ -143,26 +148,39 @@ class Experiment:
         r, rd = values[:, order], rates[:, order]
         n = len(cfg.plant.outputs)
         caught: list[str] = []
+        law_results: list[LawResult] = []
+        plant_info: dict = {}
+        interrupted = False
         with warnings.catch_warnings(record=True) as record:
             warnings.simplefilter("always")
-            if self.plant is not None:
-                handle = PlantHandle(self.plant, {"kind": type(self.plant).__name__})
-                law_results = tuple(self._run_law(law, handle, t, r, rd) for law in cfg.laws)
-                plant_info = handle.info
-            else:
-                with open_plant(cfg.plant, r0=r[0, :n], rd0=rd[0, :n]) as handle:
-                    law_results = tuple(
-                        self._run_law(law, handle, t, r, rd) for law in cfg.laws
-                    )
+            try:
+                if self.plant is not None:
+                    handle = PlantHandle(self.plant, {"kind": type(self.plant).__name__})
                     plant_info = handle.info
+                    for law in cfg.laws:
+                        law_results.append(self._run_law(law, handle, t, r, rd))
+                else:
+                    with open_plant(cfg.plant, r0=r[0, :n], rd0=rd[0, :n]) as handle:
+                        plant_info = handle.info
+                        for law in cfg.laws:
+                            law_results.append(self._run_law(law, handle, t, r, rd))
+            except _LawInterrupted as stop:  # Ctrl-C: keep the completed trials
+                interrupted = True
+                if stop.partial is not None:
+                    law_results.append(stop.partial)
+            except KeyboardInterrupt:  # before the first trial of a law, or while closing
+                interrupted = True
         for w in record:
             caught.append(f"{w.category.__name__}: {w.message}")
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        return ExperimentResult(
+        result = ExperimentResult(
             config=cfg, t=t, r=r, rd=rd, reference_names=ref_names,
-            output_names=cfg.plant.output_order, laws=law_results,
+            output_names=cfg.plant.output_order, laws=tuple(law_results),
             plant_info=plant_info, warnings=tuple(dict.fromkeys(caught)),
         )
+        if interrupted:
+            raise RunInterrupted(result if law_results else None)
+        return result
 
     def _run_law(
         self, law: LearningLaw, handle: PlantHandle, t: np.ndarray, r: np.ndarray,
@@ -180,6 +198,7 @@ class Experiment:
         metrics: list[TrialMetrics] = []
         verdict = None
         bar = _progress(cfg.iterations, law.name, self.quiet)
+        k = 0
         try:
             for k in range(1, cfg.iterations + 1):
                 trial = runner.run(u_ff, k)
@@ -195,6 +214,14 @@ class Experiment:
                 if verdict is not None:
                     break
                 u_ff = runner.next_input(trial)
+        except KeyboardInterrupt:  # Ctrl-C: the completed trials are kept
+            done = min(len(trials), len(metrics))
+            partial = None
+            if done:
+                partial = LawResult(law, tuple(trials[:done]), tuple(metrics[:done]), Verdict(
+                    "interrupted", f"interrupted (Ctrl-C) in trial {k}; the {done} completed "
+                    "trials are kept", done))
+            raise _LawInterrupted(partial) from None
         finally:
             if bar is not None:
                 bar.close()
@@ -206,6 +233,14 @@ class Experiment:
                 len(trials),
             )
         return LawResult(law, tuple(trials), tuple(metrics), verdict)
+
+
+class _LawInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a law's trials; ``partial`` holds its completed trials (or None)."""
+
+    def __init__(self, partial: LawResult | None) -> None:
+        super().__init__()
+        self.partial = partial
 
 
 def _progress(total: int, name: str, quiet: bool):
@@ -221,7 +256,10 @@ def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int) -> Verdic
     if m.nonfinite is not None:
         return Verdict("diverged", f"trial {k}: {m.nonfinite}", k)
     if m.failure is not None:
-        return Verdict("diverged", f"trial {k}: {m.failure}", k)
+        # the project's FMUs refuse a step whose state "became non-finite": the law
+        # diverged; any other failure is the FMU's
+        status = "diverged" if _NONFINITE_STATE in m.failure else "fmu_error"
+        return Verdict(status, f"trial {k}: {m.failure}", k)
     first = metrics[0].max_tracked_error
     factor = cfg.stop.divergence_factor
     if k > 1 and m.max_tracked_error > factor * max(first, np.finfo(float).tiny):

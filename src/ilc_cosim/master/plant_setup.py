@@ -13,7 +13,7 @@ from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.plants.casadi_plant import CasadiPlant
 from ilc_cosim.plants.protocol import Plant
 
-__all__ = ["PlantHandle", "open_plant", "start_values"]
+__all__ = ["PlantHandle", "open_plant", "start_values", "check_parameters"]
 
 
 @dataclass
@@ -58,6 +58,32 @@ def start_values(
     return values
 
 
+def check_parameters(cfg: PlantConfig, model: object = None) -> None:
+    """Check the parameter values of ``cfg`` against the built-in model's declared ranges
+    (:class:`~ilc_cosim.model.Variable` ``minimum``; finite values), whatever the backend.
+
+    A third-party FMU's values are checked against the ``min`` / ``max`` its
+    ``modelDescription.xml`` declares when it is opened (:class:`~ilc_cosim.plants.FmuPlant`);
+    here only that they are finite.
+
+    Raises
+    ------
+    ConfigError
+        Naming the parameter, the range expected and the value.
+    """
+    if cfg.fmu is not None:
+        bad = {k: v for k, v in cfg.parameters.items() if not np.isfinite(v)}
+        if bad:
+            name, value = next(iter(bad.items()))
+            raise ConfigError(f"plant.parameters.{name}: expected a finite number, got {value}")
+        return
+    if model is None:
+        from ilc_cosim.model import load_builtin_model
+
+        model = load_builtin_model(cfg.model)
+    model.parameter_vector(cfg.parameters)  # raises a ConfigError naming the parameter
+
+
 @contextmanager
 def open_plant(
     cfg: PlantConfig, *, r0: np.ndarray | None = None, rd0: np.ndarray | None = None
@@ -70,6 +96,7 @@ def open_plant(
     from ilc_cosim.model import load_builtin_model
 
     model = load_builtin_model(cfg.model) if cfg.fmu is None else None
+    check_parameters(cfg, model)
     start = start_values(cfg, r0, rd0, model.velocity_of if model is not None else None)
     if model is not None:
         unknown = [s for s in start if s not in model.state_names]

@@ -14,7 +14,9 @@ Limits (module constants, the defaults of :class:`ArchiveLimits`):
     Sum of the declared uncompressed sizes of all members, bytes.
 ``MAX_RATIO`` = 200, applied to members above ``RATIO_MIN_SIZE`` = 1 MiB
     Uncompressed / compressed size of one member (a zip bomb compresses ~1000:1; shared
-    libraries and XML compress 3-20:1).
+    libraries and XML compress 3-20:1), and of the whole archive (declared uncompressed
+    total / size of the archive file) once the total exceeds ``RATIO_MIN_SIZE``: a bomb
+    split into many members each just under the per-member threshold is refused too.
 ``MAX_DEPTH`` = 32
     Path components of a member name.
 ``MAX_MODEL_DESCRIPTION_SIZE`` = 50 MB
@@ -24,9 +26,12 @@ Limits (module constants, the defaults of :class:`ArchiveLimits`):
 ``MAX_ARRAY_SIZE`` = 1,000,000
     Elements of one FMI 3 array variable (product of its ``<Dimension>`` sizes).
 
-Member names that are absolute, contain ``..``, a drive letter or a NUL, are symbolic
-links, or occur twice are refused whatever the limits. A ``modelDescription.xml`` with a
-DTD (``<!DOCTYPE`` / ``<!ENTITY``: entity-expansion bombs) is refused.
+Members that are encrypted (flag bit 0) or use a compression method other than
+stored, deflate, bzip2 or LZMA are refused by name (they cannot be read without a
+password, or at all). Member names that are absolute, contain ``..``, a drive letter or
+a NUL, are symbolic links, or occur twice are refused whatever the limits. A
+``modelDescription.xml`` with a DTD (``<!DOCTYPE`` / ``<!ENTITY``: entity-expansion
+bombs) is refused.
 """
 
 from __future__ import annotations
@@ -67,6 +72,9 @@ MAX_VARIABLES = 1_000_000
 MAX_ARRAY_SIZE = 1_000_000
 
 _CHUNK = 1 << 20
+#: compression methods zipfile can read (0 stored, 8 deflate, 12 bzip2, 14 LZMA)
+_METHODS = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate",
+            zipfile.ZIP_BZIP2: "bzip2", zipfile.ZIP_LZMA: "LZMA"}
 
 
 @dataclass(frozen=True)
@@ -80,7 +88,8 @@ class ArchiveLimits:
     max_total_size : int
         Sum of the uncompressed member sizes, bytes.
     max_ratio : float
-        Uncompressed / compressed size of a member larger than ``ratio_min_size``.
+        Uncompressed / compressed size of a member larger than ``ratio_min_size``, and of
+        the whole archive (total / archive file size) when the total exceeds it.
     ratio_min_size : int
         Members up to this uncompressed size (bytes) are exempt from ``max_ratio``.
     max_depth : int
@@ -118,6 +127,13 @@ def _member_parts(path: Path, info: zipfile.ZipInfo, limits: ArchiveLimits) -> t
     if ".." in parts:
         raise FmuError(f"{path}: archive member {name!r} contains '..'; refused "
                        "(it would be written outside the extraction folder)")
+    if info.flag_bits & 0x1:
+        raise FmuError(f"{path}: archive member {name!r} is encrypted; refused (an FMU "
+                       "must be readable without a password)")
+    if info.compress_type not in _METHODS:
+        raise FmuError(f"{path}: archive member {name!r} uses compression method "
+                       f"{info.compress_type}; refused (expected one of "
+                       f"{', '.join(f'{k} {v}' for k, v in _METHODS.items())})")
     if stat.S_ISLNK(info.external_attr >> 16):
         raise FmuError(f"{path}: archive member {name!r} is a symbolic link; refused "
                        "(it could point outside the extraction folder)")
@@ -175,6 +191,13 @@ def check_archive(
                                f"ratio of {ratio:.0f}:1 (limit {limits.max_ratio:g}:1): a zip "
                                "bomb? refused")
         out.append((info, parts))
+    archive_size = path.stat().st_size
+    if total > limits.ratio_min_size:
+        ratio = total / max(archive_size, 1)
+        if ratio > limits.max_ratio:
+            raise FmuError(f"{path}: the archive expands from {archive_size} to {total} bytes, "
+                           f"a ratio of {ratio:.0f}:1 over all {len(infos)} members (limit "
+                           f"{limits.max_ratio:g}:1): a zip bomb split into members? refused")
     return out
 
 
@@ -198,7 +221,8 @@ def read_model_description_xml(path: str | Path, limits: ArchiveLimits | None = 
     try:
         with zipfile.ZipFile(path) as zf, zf.open(md[0]) as fh:
             data = fh.read(limits.max_model_description_size + 1)
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, RuntimeError,
+            NotImplementedError) as exc:
         raise FmuError(f"{path}: cannot read modelDescription.xml: {exc}") from exc
     if len(data) > limits.max_model_description_size:  # pragma: no cover - size is checked
         raise FmuError(f"{path}: modelDescription.xml exceeds "
@@ -306,7 +330,8 @@ def safe_extract(
     except FmuError:
         shutil.rmtree(dest, ignore_errors=True)
         raise
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError, NotImplementedError) as exc:
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, NotImplementedError,
+            RuntimeError) as exc:
         shutil.rmtree(dest, ignore_errors=True)
         raise FmuError(f"{path}: cannot extract the archive: {exc}") from exc
     except BaseException:

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ilc_cosim.exceptions import FmuError
+from ilc_cosim.exceptions import ConfigError, FmuError
 from ilc_cosim.plants.archive import ArchiveLimits, safe_extract
 from ilc_cosim.plants.fmu_handles import (
     FmuState,
@@ -40,6 +40,22 @@ def _bound(value: Any, default: float) -> float:
         return float(value) if value is not None else default
     except (TypeError, ValueError):
         return default
+
+
+def _check_range(path: Path, kind: str, var: Any, value: float) -> None:
+    """A parameter / start value must be finite and inside the variable's declared
+    ``min`` / ``max`` (modelDescription.xml)."""
+    try:
+        fval = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{path}: {kind} {var.name!r}: expected a number, got {value!r}"
+                          ) from None
+    if not np.isfinite(fval):
+        raise ConfigError(f"{path}: {kind} {var.name!r}: expected a finite number, got {fval}")
+    lo, hi = _bound(var.min, -np.inf), _bound(var.max, np.inf)
+    if not lo <= fval <= hi:
+        raise ConfigError(f"{path}: {kind} {var.name!r}: expected a value in [{lo:g}, {hi:g}] "
+                          f"(declared in modelDescription.xml), got {fval:g}")
 
 
 class FmuPlant:
@@ -126,6 +142,7 @@ class FmuPlant:
                 if var.type not in _REAL_TYPES | _INT_TYPES:
                     raise FmuError(f"{self.path}: {kind} {name!r} has type {var.type}; "
                                    "expected a Real/Float64 or Integer/Int32 variable")
+                _check_range(self.path, kind, var, value)
                 self._settings.append((var, value))
         self.checksum = hashlib.sha256(self.path.read_bytes()).hexdigest()
         self.t = 0.0

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ilc_cosim.atomic import dir_mode
-from ilc_cosim.exceptions import ConfigError
+from ilc_cosim.exceptions import ConfigError, OutputError
 from ilc_cosim.master.experiment import ExperimentResult
 
 __all__ = ["save_run", "load_run", "RunData", "check_run_target", "package_versions", "run_json"]
@@ -138,16 +138,22 @@ def save_run(result: ExperimentResult, directory: str | Path, *, overwrite: bool
     ConfigError
         If ``directory`` already holds a run and ``overwrite`` is False, or holds
         something that is not a run, or is not a directory.
+    OutputError
+        If a file cannot be written (read-only folder, full disk), naming it.
     """
     target = Path(directory).resolve()
     check_run_target(target, overwrite=overwrite)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    _remove_stale_staging(target)
-    staging = Path(tempfile.mkdtemp(dir=target.parent,
-                                    prefix=f".{target.name}.partial-{os.getpid()}-"))
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        _remove_stale_staging(target)
+        staging = Path(tempfile.mkdtemp(dir=target.parent,
+                                        prefix=f".{target.name}.partial-{os.getpid()}-"))
+    except OSError as exc:
+        raise OutputError(f"{target.parent}: cannot write the run {target.name} there "
+                          f"({exc.strerror or exc})") from None
     try:
         os.chmod(staging, dir_mode())
-        _write_contents(result, staging)
+        _write_contents(result, staging, target)
         if target.exists() and _exchange(staging, target):
             shutil.rmtree(staging, ignore_errors=True)  # now holds the previous run
         elif target.exists():  # no atomic exchange: a short window without the run
@@ -218,7 +224,7 @@ def _remove_stale_staging(target: Path) -> None:
             pass
 
 
-def _write_contents(result: ExperimentResult, out: Path) -> None:
+def _write_contents(result: ExperimentResult, out: Path, final: Path) -> None:
     metric_rows, input_rows = [], []
     arrays: dict[str, np.ndarray] = {"t": result.t, "r": result.r, "rd": result.rd}
     for lr in result.laws:
@@ -232,14 +238,20 @@ def _write_contents(result: ExperimentResult, out: Path) -> None:
                                    repr(m.start_input[inp]), repr(m.rms_input[inp])])
         for f in SIGNAL_FIELDS:
             arrays[f"{name}__{f}"] = np.stack([getattr(tr, f) for tr in lr.trials])
-    (out / "metrics.csv").write_text(
-        _csv(metric_rows, ["law", "iteration", "signal", "max_abs_error", "rms_error"])
-    )
-    (out / "inputs.csv").write_text(
-        _csv(input_rows, ["law", "iteration", "input", "peak_abs", "start_abs", "rms"])
-    )
-    np.savez_compressed(out / "signals.npz", **arrays)
-    (out / "run.json").write_text(json.dumps(run_json(result), indent=2) + "\n")
+    writers = {
+        "metrics.csv": lambda p: p.write_text(
+            _csv(metric_rows, ["law", "iteration", "signal", "max_abs_error", "rms_error"])),
+        "inputs.csv": lambda p: p.write_text(
+            _csv(input_rows, ["law", "iteration", "input", "peak_abs", "start_abs", "rms"])),
+        "signals.npz": lambda p: np.savez_compressed(p, **arrays),
+        "run.json": lambda p: p.write_text(json.dumps(run_json(result), indent=2) + "\n"),
+    }
+    for name, write in writers.items():
+        try:
+            write(out / name)
+        except OSError as exc:  # a full disk, a quota: name the file (zipfile does not)
+            raise OutputError(f"{final / name}: cannot be written ({exc.strerror or exc}); "
+                              f"the run is not saved (staged in {out}, now removed)") from None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -2,7 +2,8 @@
 
 :func:`run_point` is a top-level function of plain data in, plain data out, so the local
 process pool and Dask ship it the same way. It never raises for a bad point: a point
-whose configuration is invalid or whose FMU fails is returned with ``status = "failed"``
+whose configuration is invalid (a parameter outside the model's declared range: the
+reason starts with ``refused:``) or whose FMU fails is returned with ``status = "failed"``
 and the reason; one where a law diverges with ``status = "diverged"``.
 """
 
@@ -16,6 +17,8 @@ import warnings
 from typing import Any
 
 import numpy as np
+
+from ilc_cosim.exceptions import ConfigError
 
 __all__ = ["run_point", "failed_record", "POINT_KEYS"]
 
@@ -115,15 +118,21 @@ def run_point(point: dict) -> dict:
             warnings.simplefilter("always")
             laws = _run_laws(point)
         caught = [f"{w.category.__name__}: {w.message}" for w in record]
+    except ConfigError as exc:  # refused before it ran: invalid parameter values
+        rec.update(failed_record(point, f"refused: {exc}"))
+        rec.update(elapsed=time.perf_counter() - start, worker_pid=os.getpid())
+        return rec
     except Exception as exc:  # a bad point is a result, not the end of the sweep
         rec.update(failed_record(point, f"{type(exc).__name__}: {exc}"))
         rec.update(elapsed=time.perf_counter() - start, worker_pid=os.getpid())
         return rec
     diverged = [f"{name}: {lr['reason']}" for name, lr in laws.items()
                 if lr["status"] == "diverged"]
+    fmu_failed = [f"{name}: the FMU failed: {lr['reason']}" for name, lr in laws.items()
+                  if lr["status"] == "fmu_error"]
     rec.update(
-        status="diverged" if diverged else "ok",
-        reason="; ".join(diverged),
+        status="failed" if fmu_failed else "diverged" if diverged else "ok",
+        reason="; ".join(fmu_failed + diverged),
         laws=laws,
         warnings=sorted(set(caught))[:20],
         elapsed=time.perf_counter() - start,
