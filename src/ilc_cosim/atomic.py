@@ -1,18 +1,26 @@
 """Atomic file output: write to a temporary file next to the target, then rename.
 
 A crash or an exception at any moment leaves either the previous complete file or the
-new one, never a torn file, and no temporary file behind.
+new one, never a torn file. An exception leaves no temporary file behind; a process that
+is killed does (``.<name>.<pid>.<random>.tmp``), and the next atomic write of the same
+file removes the temporary files of writers whose process is gone.
 """
 
 from __future__ import annotations
 
+import glob
 import os
 import tempfile
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "file_mode", "dir_mode"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "file_mode", "dir_mode",
+           "pid_alive", "remove_stale_temp_files"]
+
+#: temp files without a pid in their name (written by older versions) are stale after this
+_LEGACY_STALE_S = 3600.0
 
 
 def _umask() -> int:
@@ -31,16 +39,66 @@ def dir_mode() -> int:
     return 0o777 & ~_umask()
 
 
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (one of another user counts as alive)."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
+
+
+def remove_stale_temp_files(target: str | os.PathLike[str]) -> list[Path]:
+    """Delete the temporary files of ``target`` left by killed writers.
+
+    A temp file ``.<name>.<pid>.<random>.tmp`` is stale when process ``pid`` is gone; one
+    without a pid (older versions) when it is older than an hour.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    target = Path(target)
+    prefix = f".{target.name}."
+    removed = []
+    try:
+        candidates = list(target.parent.glob(f"{glob.escape(prefix)}*.tmp"))
+    except OSError:
+        return removed
+    for path in candidates:
+        middle = path.name[len(prefix):-len(".tmp")]
+        pid, _, rest = middle.partition(".")
+        try:
+            if pid.isdigit() and rest:
+                stale = not pid_alive(int(pid))
+            else:
+                stale = time.time() - path.stat().st_mtime > _LEGACY_STALE_S
+            if stale:
+                path.unlink()
+                removed.append(path)
+        except OSError:
+            continue
+    return removed
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success rename it onto ``path``.
 
     The temporary file gets the usual permissions (not mkstemp's 0600). On an exception
-    the temporary file is removed and ``path`` is untouched.
+    the temporary file is removed and ``path`` is untouched. Temporary files of ``path``
+    left by killed writers are removed first (:func:`remove_stale_temp_files`).
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    remove_stale_temp_files(target)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.{os.getpid()}.",
+                               suffix=".tmp")
     os.close(fd)
     try:
         yield Path(tmp)

@@ -4,11 +4,8 @@ one; a second run into the same directory is refused; killed writers leave no de
 from __future__ import annotations
 
 import os
-import random
 import signal
-import subprocess
-import sys
-import time
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -31,48 +28,99 @@ def small_toml(tmp_path: Path) -> Path:
     return path
 
 
-def _cli(toml: Path, out: Path, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "ilc_cosim.cli", "run", str(toml), "--out", str(out),
-         "--no-report", "--quiet", *extra],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
-
-
 def _complete_or_absent(out: Path) -> str:
+    """"absent", or the number of iterations of the complete run in ``out`` (raises if
+    the directory is torn)."""
     if not out.exists():
         return "absent"
     run = load_run(out)  # raises if torn
     assert run.law_names == ["pd", "self_learning"]
-    assert len(run.metrics) == 2 * 4 * 5
-    assert set(run.signals()) >= {"t", "pd__y", "self_learning__u"}
-    return "complete"
+    n = max(m["iteration"] for m in run.metrics)
+    assert len(run.metrics) == 2 * n * 5  # 2 laws x n iterations x 5 signals
+    sig = run.signals()  # every array readable
+    assert sig["pd__y"].shape[0] == n and set(sig) >= {"t", "pd__y", "self_learning__u"}
+    return f"{n} iterations"
 
 
-def test_killed_run_leaves_absent_or_complete_dir(small_toml, tmp_path) -> None:
-    out = tmp_path / "run"
-    t0 = time.monotonic()
-    assert _cli(small_toml, tmp_path / "timing").wait(120) == 0
-    duration = time.monotonic() - t0
-    rng = random.Random(1234)
-    seen = []
-    for i in range(10):
-        extra = ("--overwrite",) if i >= 5 else ()
-        if i == 5 and not out.exists():  # the overwrite half needs a previous run
-            assert _cli(small_toml, out).wait(120) == 0
-        proc = _cli(small_toml, out, *extra)
-        time.sleep(rng.uniform(0.3, 1.05) * duration)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(30)
-        state = _complete_or_absent(out)
-        if i >= 5:
-            assert state == "complete"  # the previous run survives a killed overwrite
-        seen.append(state)
-    leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".run.")]
-    # the staging dirs of killed writers are cleaned by the next save
-    assert _cli(small_toml, out, "--overwrite").wait(120) == 0
-    assert _complete_or_absent(out) == "complete"
-    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".run.")], leftovers
+def _result(iterations: int):
+    from ilc_cosim.config import parse_experiment
+    from ilc_cosim.master.experiment import run_experiment
+
+    text = SMALL.replace("iterations = 4", f"iterations = {iterations}")
+    return run_experiment(parse_experiment(tomllib.loads(text), "<dict>"), quiet=True)
+
+
+def _kill_during_save(result, out: Path, stage: str, overwrite: bool) -> int:
+    """Fork a writer that SIGKILLs itself at ``stage`` of ``save_run``; its wait status."""
+    import numpy as np
+
+    import ilc_cosim.results.run_store as store
+
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child dies by SIGKILL
+        try:
+            def die() -> None:
+                os.kill(os.getpid(), signal.SIGKILL)
+
+            if stage == "mid-signals":  # a part of signals.npz written, then killed
+                def partial(path, **arrays):
+                    Path(path).write_bytes(b"PK\x03\x04" + os.urandom(4096))
+                    die()
+                np.savez_compressed = partial
+            else:
+                real_replace, real_exchange = os.replace, store._exchange
+
+                def replace(a, b):
+                    if stage == "before-rename":
+                        die()
+                    real_replace(a, b)
+                    die()
+
+                def exchange(a, b):
+                    if stage == "before-rename":
+                        die()
+                    real_exchange(a, b)
+                    die()
+                os.replace, store._exchange = replace, exchange
+            store.save_run(result, out, overwrite=overwrite)
+        finally:
+            os._exit(99)  # not reached: the hooks kill first
+    _, status = os.waitpid(pid, 0)
+    return status
+
+
+def _save(result, out: Path, *, overwrite: bool = False) -> Path:
+    from ilc_cosim.results.run_store import save_run
+
+    return save_run(result, out, overwrite=overwrite)
+
+
+@pytest.mark.parametrize("overwrite", [False, True], ids=["fresh", "overwrite"])
+def test_killed_run_leaves_absent_or_complete_dir(tmp_path, overwrite) -> None:
+    """SIGKILL at each stage of writing a run (inside the signal file, just before and
+    just after the final rename): the directory holds nothing or the previous complete run,
+    or the new one, never a torn run; the next save removes the dead writers' staging."""
+    old, new = _result(2), _result(3)
+    outcomes = {}
+    for stage in ("mid-signals", "before-rename", "after-rename"):
+        out = tmp_path / stage / "run"
+        out.parent.mkdir()
+        if overwrite:
+            _save(old, out)
+        status = _kill_during_save(new, out, stage, overwrite)
+        assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGKILL, status
+        outcomes[stage] = _complete_or_absent(out)
+    before = "2 iterations" if overwrite else "absent"
+    assert outcomes == {"mid-signals": before, "before-rename": before,
+                        "after-rename": "3 iterations"}
+    for stage in outcomes:
+        parent = tmp_path / stage
+        staged = [p for p in parent.iterdir() if p.name.startswith(".run.")]
+        if stage != "after-rename" or overwrite:  # the rename consumed a fresh staging dir
+            assert staged, stage
+        _save(new, parent / "run", overwrite=True)  # the next save removes them
+        assert [p.name for p in parent.iterdir()] == ["run"]
+        assert _complete_or_absent(parent / "run") == "3 iterations"
 
 
 def test_second_run_into_the_same_directory_refuses(small_toml, tmp_path, capsys) -> None:

@@ -18,6 +18,7 @@ run. Staging directories of writers that were killed are removed by the next sav
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import ctypes
 import dataclasses
@@ -27,6 +28,9 @@ import os
 import platform
 import shutil
 import tempfile
+import zipfile
+import zlib
+from collections.abc import Iterator
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -264,9 +268,17 @@ class RunData:
     inputs: list[dict]
 
     def signals(self) -> dict[str, np.ndarray]:
-        """All arrays of ``signals.npz`` (loaded on demand)."""
-        with np.load(self.path / "signals.npz") as data:
-            return {k: data[k] for k in data.files}
+        """All arrays of ``signals.npz`` (loaded on demand).
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, if it is truncated, corrupt or unreadable.
+        """
+        path = self.path / "signals.npz"
+        with _reading(path):
+            with np.load(path, allow_pickle=False) as data:
+                return {k: data[k] for k in data.files}
 
     def analysis(self) -> dict | None:
         """The content of ``analysis.json`` (written by ``ilc-cosim analyze``), or None."""
@@ -312,10 +324,28 @@ def load_run(directory: str | Path) -> RunData:
     for name in ("run.json", "metrics.csv", "inputs.csv", "signals.npz"):
         if not (path / name).is_file():
             raise ConfigError(f"{path}: not a run directory (missing {name})")
-    try:
+    with _reading(path / "run.json"):
         info = json.loads((path / "run.json").read_text())
+        if not isinstance(info, dict) or not isinstance(info.get("laws"), list):
+            raise ValueError("expected a JSON object with a list of laws")
+        if not all(isinstance(law, dict) and "name" in law for law in info["laws"]):
+            raise ValueError("every entry of 'laws' needs a name")
+    with _reading(path / "metrics.csv"):
         metrics = _read_csv(path / "metrics.csv", ("max_abs_error", "rms_error"))
+    with _reading(path / "inputs.csv"):
         inputs = _read_csv(path / "inputs.csv", ("peak_abs", "start_abs", "rms"))
-    except (ValueError, KeyError) as exc:
-        raise ConfigError(f"{path}: malformed run file: {exc}") from None
     return RunData(path, info, metrics, inputs)
+
+
+@contextlib.contextmanager
+def _reading(path: Path) -> Iterator[None]:
+    """Turn any failure to read or parse the run file ``path`` into one ConfigError."""
+    try:
+        yield
+    except ConfigError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError, IndexError, EOFError, csv.Error,
+            zipfile.BadZipFile, zlib.error) as exc:
+        what = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        raise ConfigError(f"{path}: unreadable or corrupt run file ({what}); rerun the "
+                          "experiment to rewrite it") from None
