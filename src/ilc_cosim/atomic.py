@@ -17,7 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "file_mode", "dir_mode",
-           "pid_alive", "remove_stale_temp_files"]
+           "pid_alive", "remove_stale_temp_files", "remove_stale_dirs", "owned_temp_prefix"]
 
 #: temp files without a pid in their name (written by older versions) are stale after this
 _LEGACY_STALE_S = 3600.0
@@ -119,3 +119,45 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
     """Write ``text`` (UTF-8, newlines as given) to ``path`` atomically."""
     with atomic_path(path) as tmp, tmp.open("w", encoding="utf-8", newline="") as fh:
         fh.write(text)
+
+
+def owned_temp_prefix(prefix: str) -> str:
+    """``prefix`` followed by this process's pid: ``ilc_fmu_`` -> ``ilc_fmu_1234_``; the
+    temporary folders so named are found by :func:`remove_stale_dirs` once it is gone."""
+    return f"{prefix}{os.getpid()}_"
+
+
+def remove_stale_dirs(prefix: str, root: str | os.PathLike[str] | None = None) -> list[Path]:
+    """Delete the temporary folders ``<root>/<prefix><pid>_*`` whose owner ``pid`` is gone.
+
+    ``root`` defaults to the temporary directory. Folders named without a pid (older
+    versions) are removed once older than an hour.
+
+    Returns
+    -------
+    list of Path
+        The folders removed.
+    """
+    import shutil
+
+    root = Path(root or tempfile.gettempdir())
+    removed = []
+    try:
+        candidates = list(root.glob(f"{glob.escape(prefix)}*"))
+    except OSError:
+        return removed
+    for path in candidates:
+        pid, sep, _ = path.name[len(prefix):].partition("_")
+        try:
+            if not path.is_dir() or path.is_symlink():
+                continue
+            if pid.isdigit() and sep:
+                stale = not pid_alive(int(pid))
+            else:
+                stale = time.time() - path.stat().st_mtime > _LEGACY_STALE_S
+        except OSError:
+            continue
+        if stale:
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+    return removed

@@ -172,7 +172,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out else Path("sweeps") / spec.name
     try:
         result = run_sweep(spec, out_dir=out_dir, executor=args.executor or "local",
-                           workers=args.workers, scheduler=args.scheduler, quiet=args.quiet)
+                           workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
+                           worker_timeout=args.worker_timeout)
     except KeyboardInterrupt:
         from ilc_cosim.sweep.store import load_points
 
@@ -189,6 +190,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     for p in result.points:
         if p["status"] == "failed":
             print(f"  point {p['index']} failed: {p['reason']}", file=sys.stderr)
+    if result.stopped:
+        print(f"error: sweep stopped: {result.stopped}", file=sys.stderr)
     if result.points:
         for report in write_sweep_report(result.out_dir):
             print(f"  report: {report}")
@@ -263,6 +266,9 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, help="pool size / local Dask cluster workers")
     sweep.add_argument("--out", help="output directory (default sweeps/<name>)")
     sweep.add_argument("--quiet", action="store_true")
+    sweep.add_argument("--worker-timeout", type=float, default=60.0,
+                       help="Dask: seconds to wait with no worker left before stopping "
+                            "(finished points are kept; rerun to resume)")
     sweep.set_defaults(func=_cmd_sweep)
     return p
 

@@ -72,13 +72,18 @@ class PlantConfig:
     start_variables : tuple of str
         With ``align_start`` on a third-party FMU: the start-value variables of
         ``outputs`` followed by those of ``velocities``.
-    isolated : bool
+    isolated : bool or None
         Run the FMU in a worker process (:class:`~ilc_cosim.master.isolated.IsolatedFmuPlant`):
-        a crash or a hang of the FMU ends that law's run with a reason instead of
-        killing the master. FMU backends only.
+        a crash, a hang, an ``exit()`` or a memory leak of the FMU ends that law's run
+        with a reason instead of killing the master. FMU backends only. Default (None):
+        isolated for a third-party FMU (``fmu``), in-process for the project's own FMU
+        of a built-in model (which it built, and which is faster in-process).
     timeout : float
         With ``isolated``: seconds a trial (or the FMU's loading) may take before the
         worker is killed and the trial fails.
+    memory_limit_mb : float
+        With ``isolated``: the worker's address-space limit, MB (besides the trial's
+        signal buffers); an FMU that allocates beyond it fails.
     """
 
     model: str | None = "robot3r"
@@ -94,10 +99,13 @@ class PlantConfig:
     start: Mapping[str, float] = field(default_factory=dict)
     align_start: bool = False
     start_variables: tuple[str, ...] = ()
-    isolated: bool = False
+    isolated: bool | None = None
     timeout: float = 60.0
+    memory_limit_mb: float = 2048.0
 
     def __post_init__(self) -> None:
+        if self.isolated is None:  # third-party FMUs are isolated unless asked otherwise
+            object.__setattr__(self, "isolated", self.fmu is not None)
         if (self.model is None) == (self.fmu is None):
             raise ConfigError("plant: give exactly one of 'model' or 'fmu'")
         if self.backend not in ("fmu", "casadi"):
@@ -128,6 +136,11 @@ class PlantConfig:
                 or not (math.isfinite(self.timeout) and self.timeout > 0)):
             raise ConfigError(f"plant.timeout: expected a number of seconds > 0, "
                               f"got {self.timeout!r}")
+        if (isinstance(self.memory_limit_mb, bool)
+                or not isinstance(self.memory_limit_mb, (int, float))
+                or not (math.isfinite(self.memory_limit_mb) and self.memory_limit_mb >= 64)):
+            raise ConfigError(f"plant.memory_limit_mb: expected a number of MB >= 64, "
+                              f"got {self.memory_limit_mb!r}")
         for key in ("inputs", "outputs", "velocities", "monitor", "start_variables"):
             if len(getattr(self, key)) > _MAX_NAMES:
                 raise ConfigError(f"plant.{key}: expected at most {_MAX_NAMES} names, "
@@ -369,7 +382,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
     plant_keys = {
         "model", "fmu", "backend", "fmi_version", "n_substeps", "inputs", "outputs",
         "velocities", "monitor", "parameters", "start", "align_start", "start_variables",
-        "isolated", "timeout",
+        "isolated", "timeout", "memory_limit_mb",
     }
     check_keys(p, plant_keys, w)
     d = PlantConfig()
@@ -391,8 +404,9 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
             start=_numbers(p.get("start", {}), f"{w}.start"),
             align_start=_value(p, "align_start", bool, w, False),
             start_variables=_names(p, "start_variables", w, ()),
-            isolated=_value(p, "isolated", bool, w, False),
+            isolated=_value(p, "isolated", bool, w, None),
             timeout=_value(p, "timeout", float, w, d.timeout),
+            memory_limit_mb=_value(p, "memory_limit_mb", float, w, d.memory_limit_mb),
         )
         t = data.get("trial", {})
         check_keys(t, {"duration", "step"}, f"{source}: trial")

@@ -10,7 +10,7 @@ from fmu_testing import binary_member, compile_fmu_library, zip_fmu  # noqa: F40
 FMUS = Path(__file__).parent / "fmus"
 
 # Failure modes of the Misbehave FMU (its integer parameter ``mode``).
-MODES = {"none": 0, "error": 1, "nan": 2, "hang": 3, "segfault": 4}
+MODES = {"none": 0, "error": 1, "nan": 2, "hang": 3, "segfault": 4, "exit": 5, "leak": 6}
 
 
 @pytest.fixture(scope="session")
@@ -44,18 +44,24 @@ def limited_fmu(misbehave_parts) -> Path:
 
 
 def misbehave_experiment(fmu: Path, mode: str = "none", *, fail_at: float = 0.05,
-                         fail_trial: int = 1, iterations: int = 4, isolated: bool = False,
-                         timeout: float = 60.0, laws: int = 1) -> dict:
-    """An experiment dict (for ``parse_experiment``) on the Misbehave FMU."""
+                         fail_trial: int = 1, iterations: int = 4,
+                         isolated: bool | None = False, timeout: float = 60.0, laws: int = 1,
+                         duration: float = 0.1, **plant: object) -> dict:
+    """An experiment dict (for ``parse_experiment``) on the Misbehave FMU; ``isolated``
+    None leaves the key out (the default: isolated); ``plant`` adds keys to [plant]."""
+    table = {
+        "fmu": str(fmu), "inputs": ["u"], "outputs": ["y"], "velocities": ["v"],
+        "monitor": [], "isolated": isolated, "timeout": timeout,
+        "parameters": {"mode": MODES[mode], "fail_at": fail_at, "fail_trial": fail_trial},
+        **plant,
+    }
+    if isolated is None:
+        del table["isolated"]
     return {
         "name": "misbehave",
         "iterations": iterations,
-        "plant": {
-            "fmu": str(fmu), "inputs": ["u"], "outputs": ["y"], "velocities": ["v"],
-            "monitor": [], "isolated": isolated, "timeout": timeout,
-            "parameters": {"mode": MODES[mode], "fail_at": fail_at, "fail_trial": fail_trial},
-        },
-        "trial": {"duration": 0.1, "step": 0.001},
+        "plant": table,
+        "trial": {"duration": duration, "step": 0.001},
         "reference": {"signals": {"y": "0.1*(1 - cos(10*pi*t))"}},
         "laws": [{"name": f"pd{i}", "type": "pd", "kp": 5.0, "kd": 2.0} for i in range(laws)],
     }

@@ -4,6 +4,7 @@ a reason naming the FMU, the trial and the time; in isolated mode the master sur
 from __future__ import annotations
 
 import multiprocessing
+import os
 import tempfile
 from pathlib import Path
 
@@ -22,8 +23,11 @@ def _run(fmu: Path, mode: str, **kw):
 
 
 def _leftovers() -> set[str]:
+    """Temporary folders of this process (their names carry its pid: other test runs
+    sharing the temp directory do not count)."""
     root = Path(tempfile.gettempdir())
-    return {p.name for p in root.iterdir() if p.name.startswith(("ilc_isolated_", "ilc_fmu_"))}
+    mine = (f"ilc_isolated_{os.getpid()}_", f"ilc_fmu_{os.getpid()}_")
+    return {p.name for p in root.iterdir() if p.name.startswith(mine)}
 
 
 @pytest.mark.parametrize("isolated", [False, True], ids=["in-process", "isolated"])

@@ -36,12 +36,14 @@ from typing import Any
 
 import numpy as np
 
-from ilc_cosim.exceptions import FmuError
+from ilc_cosim.atomic import owned_temp_prefix, remove_stale_dirs
+from ilc_cosim.exceptions import ConfigError, FmuError, FmuFailure
 
 __all__ = ["IsolatedFmuPlant", "RemoteTrials"]
 
 _FIELDS = ("y", "u", "u_ff", "e", "de", "kp", "kd")
 _POLL = 0.05
+_MEMORY_LIMIT_MB: float | None = None  # in a worker: its limit besides the buffers
 
 
 def _layout(n_samples: int, n: int, ny: int) -> tuple[list[tuple[str, tuple[int, int], int]], int]:
@@ -66,7 +68,7 @@ def _signal_name(code: int | None) -> str:
             return f"signal {signal.Signals(-code).name} (exit code {code})"
         except ValueError:
             return f"signal {-code} (exit code {code})"
-    return f"exit code {code}"
+    return f"exit code {code}; the FMU called exit({code})?"
 
 
 class RemoteTrials:
@@ -119,12 +121,25 @@ class IsolatedFmuPlant:
     timeout : float
         Seconds one trial (and loading the FMU, and setting up a law's trials) may take;
         then the worker is killed and the trial fails.
+    memory_limit_mb : float or None
+        Address-space limit of the worker, MB (``RLIMIT_AS``); an FMU that allocates
+        beyond it fails (its allocations return NULL). None: no limit.
 
     Raises
     ------
     FmuError
-        If the FMU cannot be loaded (the worker's message) or the worker dies or hangs
-        while loading it.
+        If the FMU cannot be loaded (the worker's message).
+    FmuFailure
+        If the worker dies, calls ``exit()`` or hangs while loading the FMU.
+    ConfigError
+        If a parameter value is outside the FMU's declared range.
+
+    Notes
+    -----
+    The worker dies with the master (:func:`~ilc_cosim.master.workers.watch_parent`), and
+    its temporary folder ``ilc_isolated_<master pid>_*`` is removed by the worker then, or
+    else by the next isolated plant started once the master is gone. Ctrl-C in the master
+    kills the worker (it may be hung) and raises :class:`KeyboardInterrupt`.
     """
 
     def __init__(
@@ -137,11 +152,13 @@ class IsolatedFmuPlant:
         parameters: Mapping[str, float] | None = None,
         start_values: Mapping[str, float] | None = None,
         timeout: float = 60.0,
+        memory_limit_mb: float | None = None,
     ) -> None:
         if not (isinstance(timeout, (int, float)) and timeout > 0):
             raise FmuError(f"{path}: timeout: expected a number of seconds > 0, got {timeout!r}")
         self.path = Path(path)
         self.timeout = float(timeout)
+        self.memory_limit_mb = memory_limit_mb
         self._kwargs = dict(path=str(path), inputs=tuple(inputs), outputs=tuple(outputs),
                             velocity_of=dict(velocity_of or {}),
                             parameters=dict(parameters or {}),
@@ -168,10 +185,12 @@ class IsolatedFmuPlant:
     # -- worker management -------------------------------------------------------------
     def _start(self) -> dict:
         self._stop()
-        self._workdir = Path(tempfile.mkdtemp(prefix="ilc_isolated_"))
+        remove_stale_dirs("ilc_isolated_")  # folders of masters that were killed
+        self._workdir = Path(tempfile.mkdtemp(prefix=owned_temp_prefix("ilc_isolated_")))
         parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_worker_main, args=(child, self._kwargs,
-                                                           str(self._workdir)), daemon=True)
+        proc = self._ctx.Process(target=_worker_main, args=(
+            child, self._kwargs, str(self._workdir), os.getpid(), self.memory_limit_mb),
+            daemon=True)
         proc.start()
         child.close()
         self._proc, self._conn = proc, parent
@@ -216,29 +235,38 @@ class IsolatedFmuPlant:
                 conn.send(msg)
             except (OSError, ValueError):
                 pass  # the worker is gone: reported below
-        while True:
-            if conn.poll(_POLL):
-                try:
-                    status, payload = conn.recv()
-                except (EOFError, OSError):
-                    proc.join(1.0)
+        try:
+            while True:
+                if conn.poll(_POLL):
+                    try:
+                        status, payload = conn.recv()
+                    except (EOFError, OSError):
+                        proc.join(1.0)
+                        break
+                    if status == "error":
+                        raise FmuError(payload)
+                    if status == "config_error":
+                        raise ConfigError(payload)
+                    return payload
+                if not proc.is_alive():
                     break
-                if status == "error":
-                    raise FmuError(payload)
-                return payload
-            if not proc.is_alive():
-                break
-            if time.monotonic() > deadline:
-                t = where() if where is not None else self.t
-                self._stop(kill=True)
-                raise FmuError(f"{self.path}: no answer within the timeout of {self.timeout:g} s "
-                               f"during {what} (at t = {t:.6g} s reached); the worker process "
-                               "was killed")
+                if time.monotonic() > deadline:
+                    t = where() if where is not None else self.t
+                    self._stop(kill=True)
+                    raise FmuFailure(f"{self.path}: no answer within the timeout of "
+                                     f"{self.timeout:g} s during {what} (at t = {t:.6g} s "
+                                     "reached); the worker process was killed")
+        except KeyboardInterrupt:  # Ctrl-C: the worker may be hung; the master decides
+            self._stop(kill=True)
+            raise
         code = proc.exitcode
         t = where() if where is not None else self.t
         self._stop(kill=True)
-        raise FmuError(f"{self.path}: the FMU's worker process died ({_signal_name(code)}) "
-                       f"during {what}, at t = {t:.6g} s reached")
+        limit = ("" if self.memory_limit_mb is None else
+                 f"; the worker's memory limit is {self.memory_limit_mb:g} MB "
+                 "(plant.memory_limit_mb)")
+        raise FmuFailure(f"{self.path}: the FMU's worker process died ({_signal_name(code)}) "
+                         f"during {what}, at t = {t:.6g} s reached{limit}")
 
     # -- per-trial protocol ---------------------------------------------------------------
     def trial_session(self, law: Any, r: np.ndarray, rd: np.ndarray, dt: float, *,
@@ -318,14 +346,24 @@ class IsolatedFmuPlant:
 
 
 # -- the worker ------------------------------------------------------------------------------
-def _worker_main(conn: Any, kwargs: dict, workdir: str) -> None:  # pragma: no cover - subprocess
+def _worker_main(conn: Any, kwargs: dict, workdir: str, master: int,
+                 memory_limit_mb: float | None) -> None:  # pragma: no cover - subprocess
     """Serve requests of an :class:`IsolatedFmuPlant` until ``close`` or end of pipe."""
+    from ilc_cosim.master.workers import limit_memory, watch_parent
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the master decides when to stop
+    watch_parent(workdir, parent=master)  # die with the master, removing the folder
     tempfile.tempdir = workdir  # extracted FMU files go where the master cleans up
     from ilc_cosim.plants.fmu_plant import FmuPlant
 
+    global _MEMORY_LIMIT_MB
+    _MEMORY_LIMIT_MB = memory_limit_mb
+    limit_memory(memory_limit_mb)
     try:
         plant = FmuPlant(**kwargs)
+    except ConfigError as exc:
+        conn.send(("config_error", str(exc)))
+        return
     except FmuError as exc:
         conn.send(("error", str(exc)))
         return
@@ -374,9 +412,13 @@ def _serve(op: str, msg: tuple, plant: Any, y: np.ndarray, runner: Any) -> tuple
         return None, runner
     if op == "session":
         from ilc_cosim.master.trial import TrialRunner
+        from ilc_cosim.master.workers import limit_memory
 
         _, name, layout, law, r, rd, dt, has_velocity, compiled, native = msg
         with open(name, "r+b") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            if _MEMORY_LIMIT_MB is not None:  # the limit is besides the signal buffers
+                limit_memory(_MEMORY_LIMIT_MB + size / 2**20)
             buf = mmap.mmap(fh.fileno(), 0)
         runner = TrialRunner(plant, law, r, rd, dt, has_velocity=has_velocity,
                              compiled=compiled, native=native, buffers=_views(buf, layout))

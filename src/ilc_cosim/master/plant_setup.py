@@ -126,7 +126,8 @@ def open_plant(
         if cfg.isolated:
             from ilc_cosim.master.isolated import IsolatedFmuPlant
 
-            plant = IsolatedFmuPlant(path, timeout=cfg.timeout, **kwargs)
+            plant = IsolatedFmuPlant(path, timeout=cfg.timeout,
+                                     memory_limit_mb=cfg.memory_limit_mb, **kwargs)
         else:
             plant = FmuPlant(path, **kwargs)
         info = {
@@ -135,7 +136,7 @@ def open_plant(
             "n_substeps": cfg.n_substeps if cfg.fmu is None else None,
         }
         if cfg.isolated:
-            info.update(isolated=True, timeout=cfg.timeout)
+            info.update(isolated=True, timeout=cfg.timeout, memory_limit_mb=cfg.memory_limit_mb)
     try:
         yield PlantHandle(plant, info)
     finally:

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree
 
+from ilc_cosim.atomic import owned_temp_prefix, remove_stale_dirs
 from ilc_cosim.exceptions import FmuError
 
 __all__ = [
@@ -290,7 +291,9 @@ def safe_extract(
 
     Every member is checked first (:func:`check_archive`); then only regular files and
     directories are written, each inside the new directory, with at most the declared
-    number of bytes. The caller deletes the directory.
+    number of bytes. The caller deletes the directory. Its name carries this process's
+    pid (``ilc_fmu_<pid>_...``): folders of processes that were killed are removed here
+    first.
 
     Returns
     -------
@@ -305,7 +308,8 @@ def safe_extract(
     path = Path(path)
     limits = limits or _DEFAULT
     members = check_archive(path, limits)
-    dest = Path(tempfile.mkdtemp(prefix=prefix))
+    remove_stale_dirs(prefix)  # folders of killed processes
+    dest = Path(tempfile.mkdtemp(prefix=owned_temp_prefix(prefix)))
     try:
         with zipfile.ZipFile(path) as zf:
             for info, parts in members:

@@ -9,13 +9,12 @@ workers load it from the cache.
 from __future__ import annotations
 
 import logging
-import multiprocessing
 import os
+import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ilc_cosim.exceptions import ConfigError, IlcError
 from ilc_cosim.sweep.point import failed_record, run_point
@@ -42,7 +41,10 @@ class SweepResult:
     computed : tuple of int
         Indices computed by this call (the others were already on disk).
     missing : tuple of int
-        Indices still without a result (a worker process died, the cluster failed).
+        Indices still without a result (the cluster failed, or had no worker left).
+    stopped : str
+        Why the sweep stopped before every point finished ("" when it did not), e.g.
+        no Dask worker left for ``worker_timeout`` s.
     """
 
     out_dir: Path
@@ -50,6 +52,7 @@ class SweepResult:
     points: tuple[dict, ...]
     computed: tuple[int, ...]
     missing: tuple[int, ...]
+    stopped: str = ""
 
     def count(self, status: str) -> int:
         """Number of points with ``status`` ("ok", "diverged", "failed")."""
@@ -69,30 +72,28 @@ def _prepare(plan: SweepPlan) -> None:
         ensure_fmu(plant.model, fmi_version=plant.fmi_version, n_substeps=plant.n_substeps)
 
 
-def _run_serial(todo: list[dict], sink: Sink, workers: int | None, scheduler: str | None
-                ) -> None:
+def _run_serial(todo: list[dict], sink: Sink, workers: int | None, scheduler: str | None,
+                worker_timeout: float = 0.0) -> None:
     for point in todo:
         sink(run_point(point))
 
 
-def _run_local(todo: list[dict], sink: Sink, workers: int | None, scheduler: str | None
-               ) -> None:
+def _run_local(todo: list[dict], sink: Sink, workers: int | None, scheduler: str | None,
+               worker_timeout: float = 0.0) -> None:
+    from ilc_cosim.sweep.pool import run_pool
+
     n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
-        futures = {pool.submit(run_point, p): p for p in todo}
-        for fut in as_completed(futures):
-            try:
-                sink(fut.result())
-            except BrokenProcessPool:
-                continue  # left missing: rerun to compute it
+    run_pool(todo, sink, n, run_point, failed_record)  # a dead worker fails its point only
 
 
-def _run_dask(todo: list[dict], sink: Sink, workers: int | None, scheduler: str | None
-              ) -> None:
+#: seconds a Dask sweep waits with no worker left before it stops (completed points kept)
+WORKER_TIMEOUT = 60.0
+
+
+def _run_dask(todo: list[dict], sink: Sink, workers: int | None, scheduler: str | None,
+              worker_timeout: float = WORKER_TIMEOUT) -> str:
     try:
         from distributed import Client, LocalCluster
-        from distributed import as_completed as dask_completed
         from distributed.scheduler import KilledWorker
     except ImportError:
         raise IlcError("executor 'dask' needs dask distributed: pip install 'dask[distributed]'"
@@ -101,25 +102,59 @@ def _run_dask(todo: list[dict], sink: Sink, workers: int | None, scheduler: str 
     if scheduler:
         client = Client(scheduler)
     else:
-        cluster = LocalCluster(
+        cluster = LocalCluster(  # loopback only, no dashboard
             n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-            dashboard_address=None, silence_logs=logging.ERROR,
+            host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
         )
         client = Client(cluster)
     try:
         futures = client.map(run_point, todo, pure=False)
         by_key = {f.key: p for f, p in zip(futures, todo, strict=True)}
-        for fut in dask_completed(futures):
+
+        def collect(fut) -> None:
             try:
                 sink(fut.result())
             except KilledWorker as exc:  # the point killed its workers: record it
                 sink(failed_record(by_key[fut.key], f"worker died running the point: {exc}"))
             except Exception:  # cluster trouble: left missing, a rerun computes it
-                continue
+                pass
+
+        return _collect_dask(client, futures, collect, worker_timeout)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _collect_dask(client: Any, futures: list, collect: Callable[[Any], None],
+                  worker_timeout: float) -> str:
+    """Collect ``futures`` as they finish; stop once the cluster has had no worker for
+    ``worker_timeout`` s. Returns why it stopped early ("" if every point finished)."""
+    from distributed import wait
+
+    pending = set(futures)
+    alone_since: float | None = None
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # distributed's TimeoutError is the built-in one
+            done = set()
+        for fut in done:
+            collect(fut)
+        if done or not pending:
+            alone_since = None
+            continue
+        if client.scheduler_info().get("workers"):
+            alone_since = None
+        elif alone_since is None:
+            alone_since = time.monotonic()
+        elif time.monotonic() - alone_since > worker_timeout:
+            for fut in pending:
+                fut.cancel()
+            return (f"no Dask worker left for {worker_timeout:g} s (scheduler "
+                    f"{client.scheduler.address}); stopped with {len(pending)} points not "
+                    "computed: start workers and rerun to resume")
+    return ""
 
 
 _RUNNERS = {"serial": _run_serial, "local": _run_local, "dask": _run_dask}
@@ -133,6 +168,7 @@ def run_sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     quiet: bool = False,
+    worker_timeout: float = WORKER_TIMEOUT,
 ) -> SweepResult:
     """Run every point of a sweep not yet in ``out_dir``.
 
@@ -154,6 +190,9 @@ def run_sweep(
         names (FMUs, reference CSVs).
     quiet : bool
         No progress bar.
+    worker_timeout : float
+        Dask: seconds to wait while the cluster has no worker left; then the sweep stops,
+        the finished points kept and the reason in :attr:`SweepResult.stopped`.
 
     Returns
     -------
@@ -177,6 +216,7 @@ def run_sweep(
     store = SweepStore(out_dir, plan)
     todo = [p for p in plan.points if p["index"] not in store.done]
     computed: list[int] = []
+    stopped = ""
     if todo:
         _prepare(plan)
         bar = _progress(len(todo), spec.name, quiet)
@@ -191,7 +231,7 @@ def run_sweep(
                 bar.update(1)
 
         try:
-            _RUNNERS[executor](todo, sink, workers, scheduler)
+            stopped = _RUNNERS[executor](todo, sink, workers, scheduler, worker_timeout) or ""
         finally:
             if bar is not None:
                 bar.close()
@@ -201,7 +241,8 @@ def run_sweep(
     write_summary(store.out_dir)
     done = {p["index"] for p in points}
     missing = tuple(i for i in range(len(plan.points)) if i not in done)
-    return SweepResult(store.out_dir, plan.spec_hash, points, tuple(sorted(computed)), missing)
+    return SweepResult(store.out_dir, plan.spec_hash, points, tuple(sorted(computed)), missing,
+                       stopped)
 
 
 def _progress(total: int, name: str, quiet: bool):

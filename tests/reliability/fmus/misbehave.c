@@ -6,7 +6,10 @@
  * Trials are counted by fmi2Reset calls since instantiation (the master resets before every
  * trial). In trial >= fail_trial, the first doStep that ends past fail_at does, by mode:
  *   0 nothing special   1 return fmi2Error   2 set the outputs to NaN
- *   3 never return (sleeps forever)           4 segfault (write through a NULL pointer)  */
+ *   3 never return (sleeps forever; says so on stderr first)
+ *   4 segfault (write through a NULL pointer)   5 exit(0): end the whole process
+ *   6 leak 4 MiB (touched) in this and every later doStep; when malloc fails, return
+ *     fmi2Error with "out of memory"  */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -15,6 +18,7 @@
 #include "fmi2Functions.h"
 
 #define NSUB 4
+#define LEAK (4u << 20)
 #define GUID "{5b1d7a52-0c1e-4f3e-9a57-6d1f0c0ffee0}"
 
 typedef struct {
@@ -121,10 +125,24 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real dt, fmi2Boolean nose
             s->r[1] = NAN; s->r[2] = NAN; s->t = t + dt;
             return fmi2OK;
         case 3:
+            fprintf(stderr, "misbehave: hanging at t = %g\n", t);
+            fflush(stderr);
             for (;;) sleep(1);
         case 4:
             *(volatile int *)0 = 42;
             return fmi2Fatal;
+        case 5:
+            exit(0);
+        case 6: {
+            char *leak = (char *)malloc(LEAK);
+            if (leak == NULL) {
+                snprintf(msg, sizeof msg, "misbehave: out of memory at t = %g", t);
+                logmsg(s, fmi2Error, msg);
+                return fmi2Error;
+            }
+            memset(leak, 1, LEAK); /* touched: resident, not only reserved */
+            break;
+        }
         default:
             break;
         }
