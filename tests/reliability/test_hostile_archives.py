@@ -9,8 +9,11 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import misbehave_experiment
 from fmu_testing import zip_fmu
+from tomli_w_fallback import dumps
 
+from ilc_cosim.cli import main
 from ilc_cosim.exceptions import FmuError
 from ilc_cosim.plants import FmuPlant, archive
 from ilc_cosim.plants.archive import ArchiveLimits, check_model_description, safe_extract
@@ -223,11 +226,6 @@ def test_encrypted_or_unsupported_member_is_refused_by_name(
 def test_cli_refuses_an_encrypted_member_in_one_line(
     misbehave_parts, tmp_path, capsys, isolated
 ) -> None:
-    from conftest import misbehave_experiment
-    from tomli_w_fallback import dumps
-
-    from ilc_cosim.cli import main
-
     fmu, name = _hostile_member_fmu(misbehave_parts, tmp_path, "binary", "encrypted")
     toml = tmp_path / "x.toml"
     toml.write_text(dumps(misbehave_experiment(fmu, isolated=isolated)))

@@ -180,7 +180,15 @@ def test_ctrl_c_during_an_isolated_hang_saves_and_exits_130(misbehave_fmu, tmp_p
     run = load_run(tmp_path / "run")
     assert run.info["laws"][0]["verdict"]["status"] == "interrupted"
     assert run.signals()["pd0__y"].shape[0] == 2
-    assert workers and not any(_alive(w) for w in workers)
+    assert workers and not _wait_gone(workers, 10)  # the worker and the resource tracker
+
+
+def _wait_gone(pids: list[int], timeout: float) -> list[int]:
+    """Those of ``pids`` still alive after up to ``timeout`` s (a busy machine: slack)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and any(_alive(p) for p in pids):
+        time.sleep(0.1)
+    return [p for p in pids if _alive(p)]
 
 
 def test_ctrl_c_in_process_saves_and_exits_130(misbehave_fmu, tmp_path) -> None:

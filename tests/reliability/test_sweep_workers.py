@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 from conftest import misbehave_experiment
-from test_isolation import _alive, _children, _wait_for
+from test_isolation import _children, _wait_for, _wait_gone
 from tomli_w_fallback import dumps
 
 from ilc_cosim.sweep import load_points, run_sweep
@@ -53,13 +53,6 @@ def _sweep_cli(spec: Path, out: Path) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "ilc_cosim.cli", "sweep", str(spec), "--out", str(out),
          "--workers", "2", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-
-
-def _wait_gone(pids: list[int], timeout: float) -> list[int]:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end and any(_alive(p) for p in pids):
-        time.sleep(0.1)
-    return [p for p in pids if _alive(p)]
 
 
 def test_killed_sweep_parent_takes_its_workers_and_tracker_along(misbehave_fmu, tmp_path):
