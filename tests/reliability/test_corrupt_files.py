@@ -104,3 +104,15 @@ def test_temp_files_of_live_writers_are_kept(tmp_path) -> None:
     live.write_text("being written by a live process")
     atomic_write_text(tmp_path / "report.html", "x")
     assert live.exists() and (tmp_path / "report.html").read_text() == "x"
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_debug_flag_adds_the_traceback(saved_run, tmp_path, capsys, where) -> None:
+    run = _copy(saved_run, tmp_path / "run")
+    _truncate(run / "signals.npz")
+    args = ["report", str(run), "--out", str(tmp_path / "rep"), "--format", "html"]
+    argv = ["--debug", *args] if where == "before" else [*args, "--debug"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "Traceback (most recent call last)" in err
+    assert err.strip().splitlines()[-1].startswith(f"error: {run / 'signals.npz'}: ")

@@ -18,7 +18,6 @@ from conftest import misbehave_experiment
 from tomli_w_fallback import dumps
 
 from ilc_cosim.config import parse_experiment
-from ilc_cosim.exceptions import RunInterrupted
 from ilc_cosim.master.experiment import run_experiment
 from ilc_cosim.results.run_store import load_run
 
@@ -151,6 +150,8 @@ class _StopAt:
 
 
 def test_ctrl_c_between_steps_keeps_the_completed_trials(misbehave_fmu) -> None:
+    from ilc_cosim.exceptions import RunInterrupted
+
     data = misbehave_experiment(misbehave_fmu, laws=2, iterations=5)
     data["plant"]["velocities"] = []
     data["stop"] = {"divergence_factor": 1e300}  # this toy loop is not the point

@@ -17,7 +17,6 @@ from conftest import small_paper_toml
 
 from ilc_cosim.cli import main
 from ilc_cosim.config import parse_experiment, read_toml
-from ilc_cosim.results.budget import estimate_run_size
 
 
 @pytest.fixture()
@@ -96,6 +95,7 @@ def test_third_party_fmu_parameter_outside_its_declared_range(limited_fmu, tmp_p
 # -- size of a run ---------------------------------------------------------------------
 def test_estimate_matches_what_a_run_keeps(tmp_path) -> None:
     from ilc_cosim.master.experiment import run_experiment
+    from ilc_cosim.results.budget import estimate_run_size
 
     cfg = parse_experiment(read_toml_text(small_paper_toml("casadi")), "<dict>")
     size = estimate_run_size(cfg)
@@ -120,6 +120,8 @@ def read_toml_text(text: str) -> dict:
 
 
 def test_run_too_large_for_memory_is_refused_up_front(tmp_path, capsys, never_runs) -> None:
+    from ilc_cosim.results.budget import estimate_run_size
+
     toml = tmp_path / "huge.toml"
     toml.write_text(small_paper_toml("casadi", duration=9999.0, iterations=30))
     cfg = parse_experiment(read_toml(toml), str(toml))
