@@ -18,6 +18,7 @@ run. Staging directories of writers that were killed are removed by the next sav
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import ctypes
 import dataclasses
@@ -27,6 +28,9 @@ import os
 import platform
 import shutil
 import tempfile
+import zipfile
+import zlib
+from collections.abc import Iterator
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -35,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from ilc_cosim.atomic import dir_mode
-from ilc_cosim.exceptions import ConfigError
+from ilc_cosim.exceptions import ConfigError, OutputError
 from ilc_cosim.master.experiment import ExperimentResult
 
 __all__ = ["save_run", "load_run", "RunData", "check_run_target", "package_versions", "run_json"]
@@ -144,16 +148,22 @@ def save_run(result: ExperimentResult, directory: str | Path, *, overwrite: bool
     ConfigError
         If ``directory`` already holds a run and ``overwrite`` is False, or holds
         something that is not a run, or is not a directory.
+    OutputError
+        If a file cannot be written (read-only folder, full disk), naming it.
     """
     target = Path(directory).resolve()
     check_run_target(target, overwrite=overwrite)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    _remove_stale_staging(target)
-    staging = Path(tempfile.mkdtemp(dir=target.parent,
-                                    prefix=f".{target.name}.partial-{os.getpid()}-"))
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        _remove_stale_staging(target)
+        staging = Path(tempfile.mkdtemp(dir=target.parent,
+                                        prefix=f".{target.name}.partial-{os.getpid()}-"))
+    except OSError as exc:
+        raise OutputError(f"{target.parent}: cannot write the run {target.name} there "
+                          f"({exc.strerror or exc})") from None
     try:
         os.chmod(staging, dir_mode())
-        _write_contents(result, staging)
+        _write_contents(result, staging, target)
         if target.exists() and _exchange(staging, target):
             shutil.rmtree(staging, ignore_errors=True)  # now holds the previous run
         elif target.exists():  # no atomic exchange: a short window without the run
@@ -224,7 +234,7 @@ def _remove_stale_staging(target: Path) -> None:
             pass
 
 
-def _write_contents(result: ExperimentResult, out: Path) -> None:
+def _write_contents(result: ExperimentResult, out: Path, final: Path) -> None:
     metric_rows, input_rows = [], []
     arrays: dict[str, np.ndarray] = {"t": result.t, "r": result.r, "rd": result.rd}
     for lr in result.laws:
@@ -238,14 +248,20 @@ def _write_contents(result: ExperimentResult, out: Path) -> None:
                                    repr(m.start_input[inp]), repr(m.rms_input[inp])])
         for f in SIGNAL_FIELDS:
             arrays[f"{name}__{f}"] = np.stack([getattr(tr, f) for tr in lr.trials])
-    (out / "metrics.csv").write_text(
-        _csv(metric_rows, ["law", "iteration", "signal", "max_abs_error", "rms_error"])
-    )
-    (out / "inputs.csv").write_text(
-        _csv(input_rows, ["law", "iteration", "input", "peak_abs", "start_abs", "rms"])
-    )
-    np.savez_compressed(out / "signals.npz", **arrays)
-    (out / "run.json").write_text(json.dumps(run_json(result), indent=2) + "\n")
+    writers = {
+        "metrics.csv": lambda p: p.write_text(
+            _csv(metric_rows, ["law", "iteration", "signal", "max_abs_error", "rms_error"])),
+        "inputs.csv": lambda p: p.write_text(
+            _csv(input_rows, ["law", "iteration", "input", "peak_abs", "start_abs", "rms"])),
+        "signals.npz": lambda p: np.savez_compressed(p, **arrays),
+        "run.json": lambda p: p.write_text(json.dumps(run_json(result), indent=2) + "\n"),
+    }
+    for name, write in writers.items():
+        try:
+            write(out / name)
+        except OSError as exc:  # a full disk, a quota: name the file (zipfile does not)
+            raise OutputError(f"{final / name}: cannot be written ({exc.strerror or exc}); "
+                              f"the run is not saved (staged in {out}, now removed)") from None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -258,9 +274,17 @@ class RunData:
     inputs: list[dict]
 
     def signals(self) -> dict[str, np.ndarray]:
-        """All arrays of ``signals.npz`` (loaded on demand)."""
-        with np.load(self.path / "signals.npz") as data:
-            return {k: data[k] for k in data.files}
+        """All arrays of ``signals.npz`` (loaded on demand).
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, if it is truncated, corrupt or unreadable.
+        """
+        path = self.path / "signals.npz"
+        with _reading(path):
+            with np.load(path, allow_pickle=False) as data:
+                return {k: data[k] for k in data.files}
 
     def analysis(self) -> dict | None:
         """The content of ``analysis.json`` (written by ``ilc-cosim analyze``), or None."""
@@ -306,10 +330,28 @@ def load_run(directory: str | Path) -> RunData:
     for name in ("run.json", "metrics.csv", "inputs.csv", "signals.npz"):
         if not (path / name).is_file():
             raise ConfigError(f"{path}: not a run directory (missing {name})")
-    try:
+    with _reading(path / "run.json"):
         info = json.loads((path / "run.json").read_text())
+        if not isinstance(info, dict) or not isinstance(info.get("laws"), list):
+            raise ValueError("expected a JSON object with a list of laws")
+        if not all(isinstance(law, dict) and "name" in law for law in info["laws"]):
+            raise ValueError("every entry of 'laws' needs a name")
+    with _reading(path / "metrics.csv"):
         metrics = _read_csv(path / "metrics.csv", ("max_abs_error", "rms_error"))
+    with _reading(path / "inputs.csv"):
         inputs = _read_csv(path / "inputs.csv", ("peak_abs", "start_abs", "rms"))
-    except (ValueError, KeyError) as exc:
-        raise ConfigError(f"{path}: malformed run file: {exc}") from None
     return RunData(path, info, metrics, inputs)
+
+
+@contextlib.contextmanager
+def _reading(path: Path) -> Iterator[None]:
+    """Turn any failure to read or parse the run file ``path`` into one ConfigError."""
+    try:
+        yield
+    except ConfigError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError, IndexError, EOFError, csv.Error,
+            zipfile.BadZipFile, zlib.error) as exc:
+        what = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        raise ConfigError(f"{path}: unreadable or corrupt run file ({what}); rerun the "
+                          "experiment to rewrite it") from None
