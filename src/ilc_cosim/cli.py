@@ -52,6 +52,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         errs = ", ".join(f"{k} {v:.3e}" for k, v in m.max_abs_error.items())
         print(f"  {lr.law.name}: {lr.verdict.status} after {lr.verdict.iterations} trials; "
               f"final max|e|: {errs}")
+    if args.claim:
+        _claim_into(cfg, out, args.quiet)
     if not args.no_report:
         from ilc_cosim.report import write_report
 
@@ -132,6 +134,29 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         print(f"error: convergence not guaranteed for {', '.join(bad)}", file=sys.stderr)
         return 1
     return 0
+
+
+def _claim_into(cfg, out: Path, quiet: bool, trials: int = 100) -> None:
+    import json
+
+    from ilc_cosim.atomic import atomic_write_text
+    from ilc_cosim.sweep.claim import claim_study, format_claim
+
+    if not quiet:
+        print("judging the paper's claim (protocols a, b, c; about a minute) ...",
+              file=sys.stderr)
+    study = claim_study(cfg, trials=trials)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "claim.json", json.dumps(study.to_dict(), indent=1) + "\n")
+    print(format_claim(study))
+    print(f"claim table written to {out / 'claim.json'}")
+
+
+def _cmd_claim(args: argparse.Namespace) -> int:
+    cfg = _experiment(args.experiment)
+    out = Path(args.out) if args.out else Path("runs") / cfg.name
+    _claim_into(cfg, out, args.quiet, args.trials)
+    return EXIT_OK
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
@@ -273,7 +298,20 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--iterations", type=int, help="override the number of iterations")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--claim", action="store_true",
+                     help="also judge the paper's claim (fixed vs self-learning law, three "
+                          "protocols; about a minute) into claim.json and the report")
     run.set_defaults(func=_cmd_run)
+
+    claim = add_parser("claim", help="judge the paper's claim: is self-learning PD-ILC "
+                                     "faster and more accurate than fixed-gain PD-ILC?")
+    claim.add_argument("experiment", nargs="?",
+                       help="experiment TOML file or built-in name (default: paper)")
+    claim.add_argument("--out", help="run directory for claim.json (default: runs/<name>)")
+    claim.add_argument("--trials", type=int, default=100,
+                       help="trials per run (>= 30; default 100)")
+    claim.add_argument("--quiet", action="store_true", help="no progress message")
+    claim.set_defaults(func=_cmd_claim)
 
     analyze = add_parser("analyze", help="convergence analysis of an experiment's laws")
     analyze.add_argument("experiment", nargs="?",

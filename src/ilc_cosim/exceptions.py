@@ -90,3 +90,7 @@ class ConvergenceWarning(IlcWarning):
 
 class InitialConditionWarning(IlcWarning):
     """The plant's initial state does not match the reference at t = 0."""
+
+
+class ImplausibleInputWarning(IlcWarning):
+    """The learned input grew to a size no real actuator of the plant would deliver."""

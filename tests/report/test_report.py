@@ -81,7 +81,10 @@ def test_html_is_self_contained_and_holds_every_figure(paper_run: Path, tmp_path
     parser.feed(html_path.read_text())
     assert parser.resources, "no figures embedded"
     assert all(r.startswith("data:image/png;base64,") for r in parser.resources)
-    assert sorted(parser.figures) == sorted(f"fig-{k}" for k in FIGURE_TITLES)  # no analysis
+    # every paper figure and the learning-rate figure (the run records its input changes);
+    # no analysis figures: this run has no analysis.json
+    expected = [*(f"fig-{k}" for k in FIGURE_TITLES), "fig-learning_rate"]
+    assert sorted(parser.figures) == sorted(expected)
     text = " ".join(parser.text)
     run = load_run(paper_run)
     for law in ("pd", "self_learning"):

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ilc_cosim.config import ExperimentConfig
-from ilc_cosim.exceptions import InitialConditionWarning, RunInterrupted
+from ilc_cosim.exceptions import ImplausibleInputWarning, InitialConditionWarning, RunInterrupted
 from ilc_cosim.learning.law import LearningLaw
 from ilc_cosim.master.metrics import TrialMetrics, trial_metrics
 from ilc_cosim.master.plant_setup import PlantHandle, open_plant
@@ -233,6 +233,7 @@ class Experiment:
         finally:
             if bar is not None:
                 bar.close()
+        _warn_implausible_input(law, metrics)
         if verdict is None:
             verdict = Verdict(
                 "iteration_limit",
@@ -300,6 +301,36 @@ def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int) -> Verdic
             "converged", f"trial {k}: max |e| {m.max_tracked_error:.3e} <= tolerance {tol:g}", k
         )
     return None
+
+
+#: a peak input this many times the first trial's is flagged as implausible
+IMPLAUSIBLE_GROWTH = 10.0
+
+
+def _warn_implausible_input(law: LearningLaw, metrics: list[TrialMetrics]) -> None:
+    """Warn once when the peak |u| of some trial exceeds ``IMPLAUSIBLE_GROWTH`` times the
+    first trial's: the learned input then asks for far more than the plant needed at
+    first (e.g. 28 kN m on a 10 kg arm that needed 143 N m) -- no real actuator delivers
+    it, so the run says nothing about a real system unless input limits are declared."""
+    if len(metrics) < 2:
+        return
+    first = metrics[0].peak_input
+    worst = None
+    for m in metrics[1:]:
+        for name, value in m.peak_input.items():
+            base = first.get(name, 0.0)
+            if (np.isfinite(value) and base > 0 and value > IMPLAUSIBLE_GROWTH * base
+                    and (worst is None or value / base > worst[0])):
+                worst = (value / base, name, value, base, m.iteration)
+    if worst is not None:
+        ratio, name, value, base, k = worst
+        warnings.warn(
+            f"law {law.name!r}: the peak |{name}| grew to {value:.3g} in trial {k}, "
+            f"{ratio:.0f} x the first trial's {base:.3g}: far above what the plant needed "
+            "and beyond any real actuator of it; declare plant.input_limits or use a "
+            "converging law (ilc-cosim design)",
+            ImplausibleInputWarning, stacklevel=3,
+        )
 
 
 def _warn_initial_error(trial: TrialResult, law: LearningLaw, names: tuple[str, ...]) -> None:

@@ -96,9 +96,44 @@ def report_content(run: RunData) -> ReportContent:
             "frozen-time frequency-domain rate)",
             ["law", "mode", "verdict", "||T||_2", "rate / trial", "peak ||T^k||",
              "symbol rate"], rows))
+    claim = _claim(run)
+    if claim:
+        summary.insert(1, _claim_sentence(claim))
+        tables.insert(0, (
+            "The paper's claim, judged (co-simulated; self-learning vs fixed-gain PD-ILC; "
+            "'holds' = self-learning better; errors: max |e| over the joints, rad)",
+            ["claim", "protocol", "measure", "pd", "self_learning", "verdict"],
+            [[str(r[k]) for k in ("claim", "protocol", "measure", "pd", "self_learning",
+                                  "verdict")] for r in claim["rows"]]))
     return ReportContent(
         title=f"ilc-cosim report: {info['name']}",
         summary=summary,
         tables=tables,
         warnings=list(info.get("warnings", [])),
     )
+
+
+def _claim(run: RunData) -> dict | None:
+    import json
+
+    path = run.path / "claim.json"
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except ValueError as exc:
+        from ilc_cosim.exceptions import ConfigError
+
+        raise ConfigError(f"{path}: malformed claim file: {exc}") from None
+
+
+def _claim_sentence(claim: dict) -> str:
+    parts = []
+    for name in ("faster", "more accurate"):
+        rows = [r for r in claim["rows"] if r["claim"] == name]
+        holds = sum(r["verdict"] == "holds" for r in rows)
+        fails = sum(r["verdict"] == "does not hold" for r in rows)
+        parts.append(f'"{name}": holds in {holds}, fails in {fails}, tied in '
+                     f"{len(rows) - holds - fails} of {len(rows)} comparisons")
+    return "The paper's claim (self-learning PD-ILC is faster and more accurate): " + \
+        "; ".join(parts) + " (table below)."

@@ -11,6 +11,7 @@ from ilc_cosim.atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.report.content import ReportContent, report_content
 from ilc_cosim.report.figures import FIGURE_TITLES, paper_figures
+from ilc_cosim.report.learning_figure import LEARNING_TITLE, learning_rate_figure
 from ilc_cosim.report.sweep_section import sweep_report_section
 from ilc_cosim.results.run_store import RunData
 
@@ -25,8 +26,11 @@ padding:3px 8px;font-size:13px;text-align:left}th{background:#eee}img{max-width:
 def figure_title(key: str) -> str:
     """Caption of the figure ``key`` (analysis figures are named ``analysis_<law>``)."""
     if key.startswith("analysis_"):
-        return (f"Convergence analysis of law {key[len('analysis_'):]}: diagonal-block radii "
-                "over time and current-trial sensitivity over frequency")
+        return (f"Convergence analysis of law {key[len('analysis_'):]}: the transient "
+                "amplification ||T^k|| over the trials, and the learning map's per-trial "
+                "factor over frequency")
+    if key == "learning_rate":
+        return LEARNING_TITLE
     return FIGURE_TITLES.get(key, key)
 
 
@@ -111,6 +115,9 @@ def write_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures = paper_figures(run, out)
+    learning = learning_rate_figure(run, out / "learning_rate.png")
+    if learning is not None:
+        figures["learning_rate"] = learning
     for png in sorted(run.path.glob("analysis_*.png")):
         copy = out / png.name
         if copy.resolve() != png.resolve():

@@ -32,9 +32,13 @@ from ilc_cosim.config import ExperimentConfig
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.learning import FixedGains, LearningLaw, SelfLearningGains
 
-__all__ = ["ClaimStudy", "LawFigures", "claim_study", "law_figures"]
+__all__ = ["ClaimStudy", "LawFigures", "claim_study", "law_figures", "format_claim"]
 
 THRESHOLDS = (1e-2, 1e-3)
+#: errors within this relative difference are a tie (the laws share their settled floor)
+TIE_RTOL = 0.01
+#: shown when a run stopped (diverged, or hit the torque cap) before the trials measured
+NA = "n/a (run stopped)"
 
 
 @dataclass(frozen=True)
@@ -106,11 +110,15 @@ class ClaimStudy:
 
 
 def _run(cfg: ExperimentConfig, law: LearningLaw, trials: int) -> tuple[list, list]:
+    import warnings
+
     from ilc_cosim.master.experiment import run_experiment
 
     stop = dataclasses.replace(cfg.stop, tolerance=None)
-    result = run_experiment(dataclasses.replace(cfg, laws=(law,), iterations=trials,
-                                                stop=stop), quiet=True)
+    with warnings.catch_warnings():  # the study's many runs would repeat the run's warnings
+        warnings.simplefilter("ignore")
+        result = run_experiment(dataclasses.replace(cfg, laws=(law,), iterations=trials,
+                                                    stop=stop), quiet=True)
     ms = result.laws[0].metrics
     return [m.max_tracked_error for m in ms], [max(m.peak_input.values()) for m in ms]
 
@@ -136,23 +144,26 @@ def _pair(cfg: ExperimentConfig) -> tuple[LearningLaw, LearningLaw]:
     return fixed[0], self_l[0]
 
 
-def _fmt(v: float | int | None) -> str:
+def _fmt(v: float | int | None, missing: str = "not reached") -> str:
     if v is None:
-        return "not reached"
+        return missing
     return str(v) if isinstance(v, int) else f"{v:.3g}"
 
 
 def _compare(claim: str, protocol: str, measure: str, a: float | int | None,
-             b: float | int | None) -> dict:
-    """Row where lower is better; verdict on 'self-learning is better'."""
+             b: float | int | None, missing: str = "not reached") -> dict:
+    """Row where lower is better; verdict on 'self-learning is better'. Errors within 1 %
+    of each other are a tie (trial counts must be equal)."""
     big = float("inf")
     av, bv = (big if a is None else a), (big if b is None else b)
-    if av == bv or (not np.isfinite(av) and not np.isfinite(bv)):
+    close = (isinstance(av, float) and isinstance(bv, float) and np.isfinite(av)
+             and np.isfinite(bv) and abs(av - bv) <= TIE_RTOL * max(abs(av), abs(bv)))
+    if av == bv or close or (not np.isfinite(av) and not np.isfinite(bv)):
         verdict = "tie"
     else:
         verdict = "holds" if bv < av else "does not hold"
-    return {"claim": claim, "protocol": protocol, "measure": measure, "pd": _fmt(a),
-            "self_learning": _fmt(b), "verdict": verdict}
+    return {"claim": claim, "protocol": protocol, "measure": measure, "pd": _fmt(a, missing),
+            "self_learning": _fmt(b, missing), "verdict": verdict}
 
 
 def _rows(protocol: str, pd: LawFigures, sl: LawFigures) -> list[dict]:
@@ -160,9 +171,10 @@ def _rows(protocol: str, pd: LawFigures, sl: LawFigures) -> list[dict]:
         _compare("faster", protocol, "trials to 1e-2 rad", pd.to_1e2, sl.to_1e2),
         _compare("faster", protocol, "trials to 1e-3 rad", pd.to_1e3, sl.to_1e3),
         _compare("faster", protocol, "mean max|e| trials 1-5 (rad)",
-                 float(np.mean(pd.early)) if pd.early else None,
-                 float(np.mean(sl.early)) if sl.early else None),
-        _compare("more accurate", protocol, "max|e| at trial 30 (rad)", pd.at_30, sl.at_30),
+                 float(np.mean(pd.early)) if len(pd.early) == 5 else None,
+                 float(np.mean(sl.early)) if len(sl.early) == 5 else None, NA),
+        _compare("more accurate", protocol, "max|e| at trial 30 (rad)", pd.at_30, sl.at_30,
+                 NA),
         _compare("more accurate", protocol, "best max|e| within 100 trials (rad)",
                  pd.best_100, sl.best_100),
     ]
@@ -247,9 +259,20 @@ def _best_rows(best: dict) -> list[dict]:
         _compare("faster", protocol, "trials to 1e-3 rad", pick("pd", "to_1e3"),
                  pick("self_learning", "to_1e3")),
         _compare("faster", protocol, "mean max|e| trials 1-5 (rad)", early("pd"),
-                 early("self_learning")),
+                 early("self_learning"), NA),
         _compare("more accurate", protocol, "max|e| at trial 30 (rad)", pick("pd", "at_30"),
-                 pick("self_learning", "at_30")),
+                 pick("self_learning", "at_30"), NA),
         _compare("more accurate", protocol, "best max|e| within 100 trials (rad)",
                  pick("pd", "best_100"), pick("self_learning", "best_100")),
     ]
+
+
+def format_claim(study: ClaimStudy) -> str:
+    """A fixed-width text table of the claim rows (for the CLI)."""
+    head = ("claim", "protocol", "measure", "pd", "self_learning", "verdict")
+    rows = [head] + [tuple(str(r[k]) for k in head) for r in study.rows]
+    widths = [max(len(row[i]) for row in rows) for i in range(len(head))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
+             for row in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
