@@ -65,3 +65,27 @@ def thirdparty_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]
     not_zip.write_text("this is not a zip archive")
     out["not_zip"] = not_zip
     return out
+
+
+@pytest.fixture(scope="session")
+def hard_stop_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The FMI 2.0 model-exchange-only HardStop FMU (state and time events, get/set state)."""
+    from fmu_testing import build_test_fmu
+
+    root = tmp_path_factory.mktemp("hardstop")
+    return build_test_fmu(THIRDPARTY / "hard_stop", "HardStop", root / "HardStop.fmu", 2)
+
+
+@pytest.fixture(scope="session")
+def arrays_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The FMI 3.0 Arrays FMU (array, Float32, Int32/Int64 and Boolean I/O, structural
+    parameter ``n``): ``"ok"`` without get/set state, ``"state"`` declaring it."""
+    from fmu_testing import build_test_fmu
+
+    root = tmp_path_factory.mktemp("arrays")
+    ok = build_test_fmu(THIRDPARTY / "arrays", "Arrays", root / "Arrays.fmu", 3)
+    md = (THIRDPARTY / "arrays" / "modelDescription.xml").read_text().replace(
+        'canHandleVariableCommunicationStepSize="true"',
+        'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true"')
+    state = build_test_fmu(THIRDPARTY / "arrays", "Arrays", root / "ArraysState.fmu", 3, md)
+    return {"ok": ok, "state": state}

@@ -1,7 +1,8 @@
 """Command-line interface: a thin layer over the library.
 
 Exit codes: 0 success; 1 a law diverged (or a check failed); 2 bad input (configuration,
-FMU, files), with a one-line reason on stderr.
+FMU, files), with a one-line reason on stderr; 3 an FMU failed during a run (verdict
+``fmu_error``: FMU, call, status, time and the FMU's log on stderr).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from ilc_cosim.master.experiment import run_experiment
     from ilc_cosim.results.run_store import check_run_target, load_run, save_run
 
-    cfg = _experiment(args.experiment)
+    cfg = _with_analysis_options(_experiment(args.experiment), args)
     if args.iterations is not None:
         import dataclasses
 
@@ -30,7 +31,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = run_experiment(cfg, quiet=args.quiet)
     save_run(result, out, overwrite=args.overwrite)
     print(f"run written to {out}")
-    if not args.no_analysis and cfg.plant.fmu is None:
+    if not args.no_analysis:
         _analyze_into(cfg, out)
     for lr in result.laws:
         m = lr.metrics[-1]
@@ -44,6 +45,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         written = write_report(load_run(out), report_dir, formats=("html", "pdf"))
         for path in written:
             print(f"report written to {path}")
+    failed = [lr for lr in result.laws if lr.verdict.status == "fmu_error"]
+    for lr in failed:
+        print(f"error: law {lr.law.name!r}: FMU failure: {lr.verdict.reason}", file=sys.stderr)
+    if failed:
+        return 3
     if not result.ok:
         bad = next(lr for lr in result.laws if not lr.verdict.ok)
         print(f"error: law {bad.law.name!r} diverged: {bad.verdict.reason}", file=sys.stderr)
@@ -57,6 +63,37 @@ def _experiment(path: str | None):
     return load_experiment(path) if path else paper_experiment()
 
 
+def _with_analysis_options(cfg, args: argparse.Namespace):
+    """``cfg`` with the ``[analysis]`` settings given on the command line."""
+    import dataclasses
+
+    from ilc_cosim.config import AnalysisConfig
+
+    given = {k: getattr(args, k) for k in ("horizon", "method", "eps", "seed")
+             if getattr(args, k, None) is not None}
+    if getattr(args, "operating_point", None) is not None:
+        given["operating_point"] = tuple(args.operating_point)
+    if getattr(args, "no_check", False):
+        given["check"] = False
+    if not given:
+        return cfg
+    analysis: AnalysisConfig = dataclasses.replace(cfg.analysis, **given)
+    return dataclasses.replace(cfg, analysis=analysis)
+
+
+def _analysis_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("identification of a third-party FMU (overrides [analysis])")
+    g.add_argument("--horizon", type=int, help="steps identified (default 300)")
+    g.add_argument("--method", choices=("auto", "batched", "state", "pulse"),
+                   help="identification method (default auto)")
+    g.add_argument("--operating-point", type=float, nargs="+", metavar="U",
+                   help="constant input to identify about, one value per input")
+    g.add_argument("--eps", type=float, help="pulse amplitude")
+    g.add_argument("--seed", type=int, help="seed of the random check input")
+    g.add_argument("--no-check", action="store_true",
+                   help="skip the error estimate against a random input")
+
+
 def _analyze_into(cfg, out: Path) -> list:
     from ilc_cosim.analysis import analyze_experiment, format_table, write_analysis
 
@@ -68,7 +105,7 @@ def _analyze_into(cfg, out: Path) -> list:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    cfg = _experiment(args.experiment)
+    cfg = _with_analysis_options(_experiment(args.experiment), args)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
     out.mkdir(parents=True, exist_ok=True)
     reports = _analyze_into(cfg, out)
@@ -168,10 +205,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--report-dir", help="report directory (default: reports/<name>)")
     run.add_argument("--no-report", action="store_true", help="skip report generation")
     run.add_argument("--no-analysis", action="store_true",
-                     help="skip the convergence analysis (built-in models only)")
+                     help="skip the convergence analysis (for an FMU: its identification)")
     run.add_argument("--iterations", type=int, help="override the number of iterations")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    _analysis_options(run)
     run.set_defaults(func=_cmd_run)
 
     analyze = sub.add_parser("analyze", help="convergence analysis of an experiment's laws")
@@ -179,6 +217,7 @@ def _parser() -> argparse.ArgumentParser:
     analyze.add_argument("--out", help="run directory for analysis.json (default: runs/<name>)")
     analyze.add_argument("--strict", action="store_true",
                          help="exit 1 unless every law is guaranteed to converge")
+    _analysis_options(analyze)
     analyze.set_defaults(func=_cmd_analyze)
 
     build = sub.add_parser("build-fmu", help="generate and compile the built-in model's FMU")

@@ -20,6 +20,7 @@ from ilc_cosim.learning import FixedGains, LearningLaw, QFilter, SelfLearningGai
 from ilc_cosim.reference import Reference, time_grid
 
 __all__ = [
+    "AnalysisConfig",
     "PlantConfig",
     "TrialConfig",
     "StopConfig",
@@ -36,6 +37,15 @@ PAPER_TOML = "paper.toml"
 _MAX_ITERATIONS = 100_000
 _MAX_SAMPLES = 10_000_000
 _MAX_NAMES = 1000
+#: names the built-in arm uses when a ``model`` plant leaves them out
+_ARM_NAMES = {
+    "inputs": ("tau1", "tau2", "tau3"),
+    "outputs": ("q1", "q2", "q3"),
+    "velocities": ("qd1", "qd2", "qd3"),
+    "monitor": ("x", "y"),
+}
+_INTERFACES = ("auto", "co_simulation", "model_exchange")
+_SOLVERS = ("cvode", "rk4", "euler")
 
 
 @dataclass(frozen=True)
@@ -47,23 +57,40 @@ class PlantConfig:
     model : str or None
         A built-in model (``"robot3r"``); exclusive with ``fmu``.
     fmu : str or None
-        Path to any FMI 2.0/3.0 co-simulation FMU.
+        Path to any FMI 2.0/3.0 FMU (co-simulation or model exchange). A third-party FMU
+        inherits nothing of the built-in arm: ``inputs`` and ``outputs`` are required,
+        ``velocities`` and ``monitor`` default to empty.
     backend : {"fmu", "casadi"}
         For a built-in model: step its generated FMU (default) or the CasADi model.
     fmi_version : int
         FMI version of the generated FMU (2 or 3).
     n_substeps : int
-        RK4 substeps per communication step of the built-in model.
-    inputs : tuple of str
-        Input variables the law drives (one per tracked output).
-    outputs : tuple of str
-        Tracked output variables, in the order of ``inputs``.
-    velocities : tuple of str
-        Output variables that are the rates of ``outputs`` (empty: finite differences).
-    monitor : tuple of str
-        Further outputs with a reference that are measured but not learned (tip x, y).
-    parameters : Mapping[str, float]
-        Parameter values by variable name.
+        RK4 substeps per communication step of the built-in model, or fixed substeps of
+        the ``rk4`` / ``euler`` solver of a model-exchange FMU.
+    inputs : tuple of str or None
+        Input variables the law drives (one per tracked output). ``None``: the arm's
+        ``tau1..tau3`` for a built-in model; required for an FMU.
+    outputs : tuple of str or None
+        Tracked output variables, in the order of ``inputs`` (``None``: ``q1..q3`` for a
+        built-in model; required for an FMU).
+    velocities : tuple of str or None
+        Output variables that are the rates of ``outputs`` (empty: finite differences;
+        ``None``: ``qd1..qd3`` for a built-in model, empty for an FMU).
+    monitor : tuple of str or None
+        Further outputs with a reference that are measured but not learned (``None``:
+        tip ``x, y`` for a built-in model, empty for an FMU).
+    scales : Mapping[str, float]
+        Scale per mapped input or output name (default 1): the plant receives
+        ``scale * u``, the master sees ``scale * y``. ``-1`` on the input learns a plant
+        of negative gain.
+    interface : {"auto", "co_simulation", "model_exchange"}
+        Which FMI interface of an FMU to use (``auto``: co-simulation if offered).
+    solver : {"cvode", "rk4", "euler"}
+        Integrator of a model-exchange FMU between communication points.
+    rtol : float
+        Relative tolerance of ``solver = "cvode"``.
+    parameters : Mapping[str, float or tuple of float]
+        Parameter values by variable name (tuples for FMI 3 arrays, row-major).
     start : Mapping[str, float]
         Start values by variable name (for the built-in model: state names).
     align_start : bool
@@ -86,11 +113,15 @@ class PlantConfig:
     backend: str = "fmu"
     fmi_version: int = 2
     n_substeps: int = 1
-    inputs: tuple[str, ...] = ("tau1", "tau2", "tau3")
-    outputs: tuple[str, ...] = ("q1", "q2", "q3")
-    velocities: tuple[str, ...] = ("qd1", "qd2", "qd3")
-    monitor: tuple[str, ...] = ("x", "y")
-    parameters: Mapping[str, float] = field(default_factory=dict)
+    inputs: tuple[str, ...] | None = None
+    outputs: tuple[str, ...] | None = None
+    velocities: tuple[str, ...] | None = None
+    monitor: tuple[str, ...] | None = None
+    scales: Mapping[str, float] = field(default_factory=dict)
+    interface: str = "auto"
+    solver: str = "cvode"
+    rtol: float = 1e-8
+    parameters: Mapping[str, Any] = field(default_factory=dict)
     start: Mapping[str, float] = field(default_factory=dict)
     align_start: bool = False
     start_variables: tuple[str, ...] = ()
@@ -100,6 +131,15 @@ class PlantConfig:
     def __post_init__(self) -> None:
         if (self.model is None) == (self.fmu is None):
             raise ConfigError("plant: give exactly one of 'model' or 'fmu'")
+        for key, arm in _ARM_NAMES.items():
+            value = getattr(self, key)
+            if value is None:
+                if self.fmu is not None and key in ("inputs", "outputs"):
+                    raise ConfigError(f"plant.{key}: required for a third-party FMU (the "
+                                      "built-in arm's names are not inherited)")
+                value = arm if self.fmu is None else ()
+            object.__setattr__(self, key, tuple(value))
+        self._check_fmu_options()
         if self.backend not in ("fmu", "casadi"):
             raise ConfigError(f"plant.backend: expected 'fmu' or 'casadi', got {self.backend!r}")
         if self.fmu is not None and self.backend != "fmu":
@@ -143,6 +183,26 @@ class PlantConfig:
                     f"plant.start_variables: align_start on an FMU needs {need} names "
                     f"(start variables of outputs then velocities), got {len(self.start_variables)}"
                 )
+
+    def _check_fmu_options(self) -> None:
+        if self.interface not in _INTERFACES:
+            raise ConfigError(f"plant.interface: expected one of {', '.join(_INTERFACES)}, "
+                              f"got {self.interface!r}")
+        if self.solver not in _SOLVERS:
+            raise ConfigError(f"plant.solver: expected one of {', '.join(_SOLVERS)}, "
+                              f"got {self.solver!r}")
+        if (isinstance(self.rtol, bool) or not isinstance(self.rtol, (int, float))
+                or not (math.isfinite(self.rtol) and 0 < self.rtol < 1)):
+            raise ConfigError(f"plant.rtol: expected a number in (0, 1), got {self.rtol!r}")
+        mapped = set(self.inputs) | set(self.outputs) | set(self.velocities) | set(self.monitor)
+        for name, value in self.scales.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and value != 0):
+                raise ConfigError(f"plant: scale of {name!r}: expected a finite non-zero "
+                                  f"number, got {value!r}")
+            if name not in mapped:
+                raise ConfigError(f"plant: scale given for {name!r}, which is not a mapped "
+                                  "input or output")
 
     @property
     def output_order(self) -> tuple[str, ...]:
@@ -205,6 +265,56 @@ class StopConfig:
             )
 
 
+_ANALYSIS_METHODS = ("auto", "batched", "state", "pulse")
+
+
+@dataclass(frozen=True)
+class AnalysisConfig:
+    """How ``analyze`` (and ``run``) identifies a third-party FMU's lifted plant.
+
+    Parameters
+    ----------
+    horizon : int
+        Communication steps identified (the dense lifted plant is ``(N ny) x (N nu)``).
+    method : {"auto", "batched", "state", "pulse"}
+        ``batched``: one simulation per input channel with shifted pulses, recovered by
+        linear superposition; ``state``: get/set-state sweeps; ``pulse``: one trial per
+        pulse (the slow reference); ``auto``: ``state`` when the FMU can get/set its
+        state, else ``batched``.
+    operating_point : tuple of float
+        Constant input (one value per input, law units) to identify about; empty: zero.
+    eps : float or None
+        Pulse amplitude (default ``1e-3 max(1, |operating point|)``).
+    check : bool
+        Estimate the identification error against one extra random input.
+    seed : int
+        Seed of that random input.
+    """
+
+    horizon: int = 300
+    method: str = "auto"
+    operating_point: tuple[float, ...] = ()
+    eps: float | None = None
+    check: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or not (
+                1 <= self.horizon <= 100_000):
+            raise ConfigError(f"analysis.horizon: expected an integer in 1..100000 steps, "
+                              f"got {self.horizon!r}")
+        if self.method not in _ANALYSIS_METHODS:
+            raise ConfigError(f"analysis.method: expected one of {', '.join(_ANALYSIS_METHODS)}"
+                              f", got {self.method!r}")
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                   for v in self.operating_point):
+            raise ConfigError(f"analysis.operating_point: expected finite numbers, got "
+                              f"{self.operating_point!r}")
+        if self.eps is not None and not (isinstance(self.eps, (int, float)) and
+                                         math.isfinite(self.eps) and self.eps > 0):
+            raise ConfigError(f"analysis.eps: expected a number > 0, got {self.eps!r}")
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """A whole ILC experiment: plant, trial, reference, laws, iterations, stop rules."""
@@ -218,6 +328,7 @@ class ExperimentConfig:
     stop: StopConfig = field(default_factory=StopConfig)
     description: str = ""
     source: str = "<python>"
+    analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
 
     def __post_init__(self) -> None:
         if not self.name or not all(c.isalnum() or c in "-_" for c in self.name):
@@ -246,6 +357,10 @@ class ExperimentConfig:
                 law.check_size(len(self.plant.outputs))
             except ConfigError as exc:
                 raise ConfigError(f"{self.source}: {exc}") from None
+        op = self.analysis.operating_point
+        if op and len(op) != len(self.plant.inputs):
+            raise ConfigError(f"{self.source}: analysis.operating_point: expected "
+                              f"{len(self.plant.inputs)} values (one per input), got {len(op)}")
 
 
 # -- TOML parsing ---------------------------------------------------------------------
@@ -274,6 +389,95 @@ def _names(table: Mapping[str, Any], key: str, where: str, default: tuple) -> tu
     if len(v) > _MAX_NAMES:
         raise ConfigError(f"{where}.{key}: expected at most {_MAX_NAMES} names, got {len(v)}")
     return tuple(v)
+
+
+def _signals(table: Mapping[str, Any], key: str, where: str,
+             scales: dict[str, float]) -> tuple[str, ...] | None:
+    """Names of ``key``: strings, or tables ``{name = "F", scale = -1.0}`` whose scale is
+    collected into ``scales``; ``None`` when the key is absent."""
+    if key not in table:
+        return None
+    v = table[key]
+    if not isinstance(v, list):
+        raise ConfigError(f"{where}.{key}: expected a list of strings (names) or "
+                          f"{{name, scale}} tables, got {v!r}")
+    if len(v) > _MAX_NAMES:
+        raise ConfigError(f"{where}.{key}: expected at most {_MAX_NAMES} names, got {len(v)}")
+    names = []
+    for i, item in enumerate(v):
+        if isinstance(item, str):
+            names.append(item)
+            continue
+        w = f"{where}.{key}[{i}]"
+        check_keys(item, {"name", "scale"}, w)
+        name = _value(item, "name", str, w, None)
+        if name is None:
+            raise ConfigError(f"{w}: missing 'name'")
+        scale = _value(item, "scale", float, w, 1.0)
+        if not math.isfinite(scale) or scale == 0.0:
+            raise ConfigError(f"{w}.scale: expected a finite non-zero number, got {scale!r}")
+        if scale != 1.0:
+            scales[name] = scale
+        names.append(name)
+    return tuple(names)
+
+
+def _parameter_values(table: Any, where: str) -> dict[str, Any]:
+    """``name = number`` or ``name = [numbers]`` (an FMI 3 array, row-major)."""
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{where}: expected a table of name = number")
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        if isinstance(v, list):
+            if len(v) > 1_000_000 or not all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+                raise ConfigError(f"{where}.{k}: expected a number or a list of numbers, "
+                                  f"got {v!r}")
+            out[k] = tuple(float(x) for x in v)
+        elif isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"{where}.{k}: expected a number or a list of numbers, got {v!r}")
+        else:
+            out[k] = float(v)
+    return out
+
+
+def _expand_arrays(fmu: str | None, names: dict[str, tuple[str, ...] | None],
+                   scales: dict[str, float], parameters: Mapping[str, Any],
+                   where: str) -> None:
+    """Replace whole FMI 3 array names by their element names (``u`` -> ``u[1]``, ...),
+    reading the FMU's model description (when the file exists)."""
+    if fmu is None or not Path(fmu).is_file():
+        return
+    from ilc_cosim.plants.fmu_variables import expand_names, variables_of
+
+    variables = variables_of(fmu)
+    for key, value in names.items():
+        if value is None:
+            continue
+        expanded = expand_names(variables, value, parameters, fmu)
+        if expanded != value:
+            for name in value:
+                if name in scales and name not in expanded:
+                    s = scales.pop(name)
+                    scales.update({e: s for e in expanded if e.startswith(name + "[")})
+            names[key] = expanded
+
+
+def _parse_analysis(table: Any, where: str) -> AnalysisConfig:
+    check_keys(table, {"horizon", "method", "operating_point", "eps", "check", "seed"}, where)
+    op = table.get("operating_point", [])
+    if not isinstance(op, list) or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in op):
+        raise ConfigError(f"{where}.operating_point: expected a list of numbers (one per "
+                          f"input), got {op!r}")
+    return AnalysisConfig(
+        horizon=_value(table, "horizon", int, where, 300),
+        method=_value(table, "method", str, where, "auto"),
+        operating_point=tuple(float(x) for x in op),
+        eps=_value(table, "eps", float, where, None),
+        check=_value(table, "check", bool, where, True),
+        seed=_value(table, "seed", int, where, 0),
+    )
 
 
 def _numbers(table: Any, where: str) -> dict[str, float]:
@@ -362,14 +566,15 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
     ConfigError
         For unknown keys, wrong types or inconsistent values, naming ``source`` and key.
     """
-    top = {"name", "description", "iterations", "plant", "trial", "reference", "laws", "stop"}
+    top = {"name", "description", "iterations", "plant", "trial", "reference", "laws", "stop",
+           "analysis"}
     check_keys(data, top, source)
     p = data.get("plant", {})
     w = f"{source}: plant"
     plant_keys = {
         "model", "fmu", "backend", "fmi_version", "n_substeps", "inputs", "outputs",
         "velocities", "monitor", "parameters", "start", "align_start", "start_variables",
-        "isolated", "timeout",
+        "isolated", "timeout", "interface", "solver", "rtol",
     }
     check_keys(p, plant_keys, w)
     d = PlantConfig()
@@ -377,18 +582,24 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
     if fmu is not None and not Path(fmu).is_absolute() and source not in ("<dict>", "<python>"):
         fmu = str((Path(source).parent / fmu).resolve())
     try:
+        scales: dict[str, float] = {}
+        names = {key: _signals(p, key, w, scales)
+                 for key in ("inputs", "outputs", "velocities", "monitor")}
+        parameters = _parameter_values(p.get("parameters", {}), f"{w}.parameters")
+        _expand_arrays(fmu, names, scales, parameters, w)
         plant = PlantConfig(
             model=_value(p, "model", str, w, None if fmu else d.model),
             fmu=fmu,
             backend=_value(p, "backend", str, w, d.backend),
             fmi_version=_value(p, "fmi_version", int, w, d.fmi_version),
             n_substeps=_value(p, "n_substeps", int, w, d.n_substeps),
-            inputs=_names(p, "inputs", w, d.inputs),
-            outputs=_names(p, "outputs", w, d.outputs),
-            velocities=_names(p, "velocities", w, d.velocities),
-            monitor=_names(p, "monitor", w, d.monitor),
-            parameters=_numbers(p.get("parameters", {}), f"{w}.parameters"),
-            start=_numbers(p.get("start", {}), f"{w}.start"),
+            **names,
+            scales=scales,
+            interface=_value(p, "interface", str, w, d.interface),
+            solver=_value(p, "solver", str, w, d.solver),
+            rtol=_value(p, "rtol", float, w, d.rtol),
+            parameters=parameters,
+            start=_parameter_values(p.get("start", {}), f"{w}.start"),
             align_start=_value(p, "align_start", bool, w, False),
             start_variables=_names(p, "start_variables", w, ()),
             isolated=_value(p, "isolated", bool, w, False),
@@ -406,6 +617,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
             tolerance=_value(s, "tolerance", float, f"{source}: stop", None),
             divergence_factor=_value(s, "divergence_factor", float, f"{source}: stop", 100.0),
         )
+        analysis = _parse_analysis(data.get("analysis", {}), f"{source}: analysis")
     except ConfigError as exc:
         msg = str(exc)
         raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
@@ -439,6 +651,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
         iterations=_value(data, "iterations", int, source, 30),
         stop=stop,
         source=source,
+        analysis=analysis,
     )
 
 

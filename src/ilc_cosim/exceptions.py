@@ -18,6 +18,8 @@ __all__ = [
     "IlcWarning",
     "ConvergenceWarning",
     "InitialConditionWarning",
+    "FmuWarning",
+    "IdentificationWarning",
 ]
 
 
@@ -59,3 +61,11 @@ class ConvergenceWarning(IlcWarning):
 
 class InitialConditionWarning(IlcWarning):
     """The plant's initial state does not match the reference at t = 0."""
+
+
+class FmuWarning(IlcWarning):
+    """An FMU mapping is accepted but questionable (e.g. an output that is a local)."""
+
+
+class IdentificationWarning(IlcWarning):
+    """An identified plant is (near) zero or its error estimate is large."""

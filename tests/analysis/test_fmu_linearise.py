@@ -94,7 +94,7 @@ def test_identified_lifted_plant_matches_exact_casadi(robot_fmu, method) -> None
     lin, _ = exact_robot(u)
     g_exact = lifted_dense(lin)
     with robot_plant(robot_fmu) as fp:
-        g, info = identify_lifted_plant(fp, u, DT, method=method)
+        g, info = identify_lifted_plant(fp, u, DT, method=method, check=False)
     assert info["method"] == method
     assert g.shape == g_exact.shape == (N * 6, N * 3)
     # measured 4.2e-11 (both methods): central differences with eps = 1e-3 max|u|
@@ -112,7 +112,7 @@ def test_auto_method_and_state_refused_without_state_access(mass_spring_fmu) -> 
 
     with FmuPlant(mass_spring_fmu, inputs=["F"], outputs=["pos"]) as fp:
         _, info = identify_lifted_plant(fp, np.zeros((5, 1)), 0.01)
-        assert info["method"] == "pulse"
+        assert info["method"] == "batched"  # LTI: the batched result passes its check
         with pytest.raises(FmuError, match="state"):
             identify_lifted_plant(fp, np.zeros((5, 1)), 0.01, method="state")
         with pytest.raises(FmuError, match="directional derivatives|no states"):
@@ -200,7 +200,7 @@ def test_pulse_identification_recovers_mass_spring_markov_parameters(mass_spring
                   parameters={"m": M_, "c": C_, "k": K_, "pos0": 0.0}) as fp:
         u = 0.3 * np.sin(np.arange(n)[:, None])
         g, info = identify_lifted_plant(fp, u, dt)
-    assert info["method"] == "pulse"
+    assert info["method"] == "batched"  # auto: LTI, so the batched result is kept
     g = g.reshape(n, 2, n)
     for s in (0, 7, n - 1):  # every column is the same shifted impulse response (LTI)
         np.testing.assert_allclose(g[s:, :, s], markov[: n - s], rtol=1e-7, atol=1e-13)
@@ -219,7 +219,7 @@ def test_report_predicts_the_masters_contraction_on_mass_spring(
 ) -> None:
     cfg = mass_spring_config(mass_spring_fmu, law, velocities)
     (report,) = analyze_experiment(cfg)  # plant.fmu: identified, not linearised
-    assert "identified by 'pulse'" in report.linearisation
+    assert "identified by 'batched'" in report.linearisation
     n = 50
     if law["mode"] == "previous":
         # diagonal blocks 1 - kp C B, C B the first Markov parameter (analytic)

@@ -59,7 +59,7 @@ def test_compiled_loop_reports_a_failing_dostep_like_the_python_loop(thirdparty_
     native, python = both_paths(cfg)
     assert_same(native, python)
     verdict = native.laws[0].verdict
-    assert verdict.status == "diverged" and verdict.iterations == 1
+    assert verdict.status == "fmu_error" and verdict.iterations == 1
     assert "doStep from t = 0.5" in verdict.reason and "configured to fail" in verdict.reason
     trial = native.laws[0].trials[0]
     assert np.isfinite(trial.y[50]).all() and np.isnan(trial.y[51:]).all()

@@ -122,7 +122,8 @@ def test_close_is_idempotent_and_removes_files(thirdparty_fmus):
         ("not_zip", "not a zip archive"),
         ("no_md", "no modelDescription.xml"),
         ("fmi1", "FMI 1.0 FMUs are not supported"),
-        ("me_only", "model exchange only; co-simulation is needed"),
+        # accepted as model exchange now; this library refuses fmi2ModelExchange itself
+        ("me_only", "instantiation failed"),
     ],
 )
 def test_unsuitable_files(thirdparty_fmus, variant, match):
@@ -142,7 +143,8 @@ def test_missing_file(tmp_path):
     [
         ({"inputs": ["f"], "outputs": ["pos"]}, r"no variable named 'f'.*close matches: F"),
         ({"inputs": ["F"], "outputs": ["poss"]}, r"no variable named 'poss'.*close matches: pos"),
-        ({"inputs": ["F"], "outputs": ["counter"]}, "has type Integer; expected a Real"),
+        ({"inputs": ["F"], "outputs": ["m"]}, "output 'm' has causality 'parameter'"),
+        ({"inputs": ["F"], "outputs": ["F"]}, "output 'F' has causality 'input'"),
         ({"inputs": ["pos"], "outputs": ["vel"]}, "'pos' is not an input"),
         ({"inputs": ["F"], "outputs": ["pos"], "parameters": {"mass": 1.0}},
          r"no variable named 'mass'"),

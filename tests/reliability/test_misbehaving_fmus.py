@@ -31,7 +31,7 @@ def test_fmi_error_becomes_the_verdict(misbehave_fmu, isolated) -> None:
     result = _run(misbehave_fmu, "error", fail_trial=2, isolated=isolated)
     lr = result.laws[0]
     v = lr.verdict
-    assert v.status == "diverged" and v.iterations == 2
+    assert v.status == "fmu_error" and v.iterations == 2
     assert "Misbehave.fmu" in v.reason
     assert v.reason.startswith("trial 2:")
     assert "doStep from t = 0.05" in v.reason and "error on purpose" in v.reason
@@ -64,14 +64,14 @@ def test_segfault_in_isolated_mode_is_a_verdict_and_the_run_is_saved(
     result = _run(misbehave_fmu, "segfault", fail_trial=2, isolated=True, laws=2)
     for lr in result.laws:  # the second law ran on a fresh worker
         v = lr.verdict
-        assert v.status == "diverged" and v.iterations == 2, v
+        assert v.status == "fmu_error" and v.iterations == 2, v
         assert "Misbehave.fmu" in v.reason and "trial 2" in v.reason
         assert "SIGSEGV" in v.reason and "t = 0.05 s reached" in v.reason, v.reason
         assert lr.trials[0].failure is None
         assert np.isfinite(lr.trials[1].y[:51]).all()
     out = save_run(result, tmp_path / "run")
     run = load_run(out)
-    assert [law["verdict"]["status"] for law in run.info["laws"]] == ["diverged"] * 2
+    assert [law["verdict"]["status"] for law in run.info["laws"]] == ["fmu_error"] * 2
     assert not multiprocessing.active_children()
     assert _leftovers() <= before
 
@@ -80,7 +80,7 @@ def test_hang_in_isolated_mode_times_out_and_kills_the_worker(misbehave_fmu) -> 
     before = _leftovers()
     result = _run(misbehave_fmu, "hang", fail_trial=2, isolated=True, timeout=2.0)
     v = result.laws[0].verdict
-    assert v.status == "diverged" and v.iterations == 2
+    assert v.status == "fmu_error" and v.iterations == 2
     assert "Misbehave.fmu" in v.reason and "trial 2" in v.reason
     assert "timeout of 2 s" in v.reason and "killed" in v.reason
     assert "t = 0.05 s reached" in v.reason, v.reason

@@ -19,9 +19,10 @@ def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[Converg
     Keyword options are passed to :func:`analyze_law` (``TypeError`` for unknown ones).
     For a third-party FMU (``plant.fmu``) the lifted plant is identified instead
     (:func:`~ilc_cosim.analysis.fmu_linearise.analyze_fmu_law`, first ``max_samples``
-    steps); its options are ``max_samples``, ``method``, ``eps``, ``u_nominal``.
+    steps); its options are ``max_samples``, ``method``, ``eps``, ``u_nominal``,
+    ``check``, ``seed``, defaulting to ``config.analysis`` (the TOML ``[analysis]`` table).
     """
-    fmu_options = {"max_samples", "method", "eps", "u_nominal"}
+    fmu_options = {"max_samples", "method", "eps", "u_nominal", "check", "seed"}
     allowed = ({"norm_tol", "worst_case_duration", "grid", "n_frozen"}
                if config.plant.fmu is None else fmu_options)
     unknown = set(options) - allowed
@@ -32,7 +33,7 @@ def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[Converg
         identified = identify_experiment(config, **options)
         return [analyze_fmu_law(config, law, identified=identified,
                                 u_nominal=options.get("u_nominal"),
-                                max_samples=options.get("max_samples", 300))
+                                max_samples=options.get("max_samples"))
                 for law in config.laws]
     le = linearise_experiment(config)
     cache: dict = {}

@@ -1,6 +1,6 @@
 """Linearisation of an FMU without a symbolic model, for the convergence analysis.
 
-Three routes, from the most to the least the FMU must offer:
+Four routes, from the most to the least the FMU must offer:
 
 * :func:`linearise_fmu_along`: the FMU provides directional derivatives and declares its
   states (``ModelStructure/Derivatives``): the continuous Jacobians ``A(t) = df/dx``,
@@ -12,8 +12,14 @@ Three routes, from the most to the least the FMU must offer:
   state. The nominal trial is run once, saving the state at every sample; each column
   of the lifted plant ``G`` is a central difference of two short continuations from the
   saved state (cost ``~ nu N^2`` steps).
-* ``method="pulse"``: neither. Each column is a central difference of two whole trials
-  from reset with a pulse ``+-eps e_j`` on ``u_k`` (cost ``~ 2 nu N^2`` steps).
+* ``method="batched"``: nothing; the plant is LTI about the operating point. One pulse
+  pair per input channel gives its Markov parameters, every shifted pulse follows by
+  superposition (cost ``(2 nu + 1) N`` steps; :mod:`~ilc_cosim.analysis.fmu_identify`).
+  ``method="auto"`` starts here and falls back to ``"state"`` when the error estimate
+  (one extra random input) says the plant is not LTI there.
+* ``method="pulse"``: nothing. Each column is a central difference of two whole trials
+  from reset with a pulse ``+-eps e_j`` on ``u_k`` (cost ``~ 2 nu N^2`` steps; the slow
+  LTV-exact reference).
 
 ``G`` has the layout of :func:`~ilc_cosim.analysis.lifted.lifted_dense`: it maps the
 inputs ``u_0 .. u_{N-1}`` (held over ``[t_k, t_k + dt)``) to the output deviations at the
@@ -27,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,11 +43,16 @@ import numpy as np
 import scipy.linalg as sla
 
 from ilc_cosim.analysis.dense import dense_trial_operator, finite_difference_rates
+from ilc_cosim.analysis.fmu_identify import (
+    batched_lifted_plant,
+    identification_error,
+    warn_if_near_zero,
+)
 from ilc_cosim.analysis.linearise import LinearisedTrajectory
 from ilc_cosim.analysis.operators import gain_matrices
 from ilc_cosim.analysis.verdict import ConvergenceReport, assumptions_of, zero_error_gains
 from ilc_cosim.config import ExperimentConfig
-from ilc_cosim.exceptions import ConfigError, FmuError, ModelError
+from ilc_cosim.exceptions import ConfigError, FmuError, IdentificationWarning, ModelError
 from ilc_cosim.learning.law import LearningLaw
 
 __all__ = [
@@ -52,7 +64,7 @@ __all__ = [
     "analyze_fmu_law",
 ]
 
-_METHODS = ("auto", "state", "pulse")
+_METHODS = ("auto", "batched", "state", "pulse")
 
 
 def supports_state(plant: Any) -> bool:
@@ -117,6 +129,68 @@ def _run(plant: Any, u: np.ndarray, dt: float, rows: np.ndarray, start: int = 0,
     return out
 
 
+def _state_sweeps(plant: Any, u: np.ndarray, dt: float, rows: np.ndarray,
+                  h: np.ndarray) -> tuple[np.ndarray, int]:
+    """``G`` by get/set-state sweeps: central differences of continuations from the saved
+    state at every sample (LTV-exact; ``~ nu N^2`` steps). Returns ``(G, steps)``."""
+    n, nu = u.shape
+    ny = rows.size
+    g = np.zeros((n * ny, n * nu))
+    plant.reset()
+    states = []
+    buf = np.zeros(len(plant.output_names))
+    steps = n
+    try:
+        for k in range(n):
+            states.append(plant.get_state())
+            plant.step(u[k], dt)
+            plant.read(buf)
+        for k in range(n):
+            for j in range(nu):
+                pair = []
+                for sign in (1.0, -1.0):
+                    plant.set_state(states[k])
+                    uk = u[k].copy()
+                    uk[j] += sign * h[j]
+                    pair.append(_run(plant, u, dt, rows, start=k, first=uk))
+                    steps += n - k
+                col = (pair[0] - pair[1]) / (2.0 * h[j])
+                g[k * ny:, k * nu + j] = col.ravel()
+    finally:
+        free = getattr(plant, "free_state", None)
+        for state in states if free is not None else ():
+            free(state)
+    return g, steps
+
+
+def _pulse_trials(plant: Any, u: np.ndarray, dt: float, rows: np.ndarray,
+                  h: np.ndarray) -> tuple[np.ndarray, int, float]:
+    """``G`` from one pair of whole trials per pulse (``~ 2 nu N^2`` steps; the slow
+    reference). Returns ``(G, trials, causality violation)``."""
+    n, nu = u.shape
+    ny = rows.size
+    g = np.zeros((n * ny, n * nu))
+    trials, violation = 0, 0.0
+    for k in range(n):
+        for j in range(nu):
+            pair = []
+            for sign in (1.0, -1.0):
+                up = u.copy()
+                up[k, j] += sign * h[j]
+                plant.reset()
+                pair.append(_run(plant, up, dt, rows))
+                trials += 1
+            col = (pair[0] - pair[1]) / (2.0 * h[j])
+            violation = max(violation, float(np.max(np.abs(col[:k]), initial=0.0)))
+            g[k * ny:, k * nu + j] = col[k:].ravel()
+    return g, trials, violation
+
+
+#: ``method="auto"``: the batched (LTI) result is kept when its error estimate is at most
+#: this; otherwise get/set-state sweeps are used where the FMU allows them.
+AUTO_TOLERANCE = 1e-3
+
+
 def identify_lifted_plant(
     plant: Any,
     u_nominal: np.ndarray,
@@ -125,6 +199,8 @@ def identify_lifted_plant(
     method: str = "auto",
     eps: float | Sequence[float] | None = None,
     outputs: Sequence[str | int] | None = None,
+    check: bool = True,
+    seed: int = 0,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """The lifted plant ``G`` of an FMU (or any plant) about a nominal input, by central
     differences.
@@ -137,83 +213,89 @@ def identify_lifted_plant(
         Input held over step ``k`` (input units, e.g. N m).
     dt : float
         Communication step, s.
-    method : {"auto", "state", "pulse"}
-        ``"auto"``: ``"state"`` when the plant can get/set its state, else ``"pulse"``.
+    method : {"auto", "batched", "state", "pulse"}
+        ``"batched"``: one pulse pair per input channel, shifted pulses by superposition
+        (exact for a plant LTI about the nominal input, :mod:`~ilc_cosim.analysis.fmu_identify`);
+        ``"state"``: get/set-state sweeps (LTV-exact, ``~ nu N^2`` steps); ``"pulse"``: a
+        trial pair per pulse (``~ 2 nu N^2`` steps, no requirement on the FMU);
+        ``"auto"``: ``"batched"``, replaced by ``"state"`` when its error estimate exceeds
+        :data:`AUTO_TOLERANCE` and the plant can get/set its state.
     eps : float, array of shape (nu,) or None
         Pulse amplitude per input (default ``1e-3 max(1, max|u_j|)``).
     outputs : sequence of str or int or None
         Outputs (names or indices into ``plant.output_names``) forming the rows of ``G``
         (default: all), e.g. positions then velocities.
+    check : bool
+        Estimate the error of ``G`` against one extra random input (2 more trials);
+        always done for ``"auto"``.
+    seed : int
+        Seed of that random input.
 
     Returns
     -------
     G : ndarray, shape (N ny, N nu)
         Block lower triangular; ``G[k ny + i, s nu + j] = d y_i(t_{k+1}) / d u_j(t_s)``.
     info : dict
-        ``method``, ``eps``, ``steps`` (FMU doSteps), ``trials`` (resets), ``seconds``,
-        and for ``"pulse"`` ``causality_violation`` (largest output change before the
-        pulse: non-zero means the FMU is not deterministic from reset).
+        ``method`` (the one used), ``eps``, ``steps`` (FMU steps), ``trials`` (resets),
+        ``seconds``, ``relative_error`` (the check, or None), ``no_effect`` (inputs
+        warned about), and for ``"pulse"`` ``causality_violation`` (largest output
+        change before the pulse: non-zero means the FMU is not deterministic from reset).
+
+    Warns
+    -----
+    IdentificationWarning
+        When the plant is (near) zero for an input, or ``"auto"`` keeps a batched result
+        whose error estimate exceeds :data:`AUTO_TOLERANCE` (no get/set state).
     """
     if method not in _METHODS:
         raise ConfigError(f"identify_lifted_plant: method expected one of {_METHODS}, "
                           f"got {method!r}")
     u = _inputs(plant, u_nominal)
     rows = _rows(plant, outputs)
-    n, nu, ny = u.shape[0], u.shape[1], rows.size
+    n, nu = u.shape
     h = _default_eps(u, eps)
     has_state = supports_state(plant)
-    if method == "auto":
-        method = "state" if has_state else "pulse"
-    elif method == "state" and not has_state:
-        raise FmuError(f"{getattr(plant, 'path', 'plant')}: method 'state' needs get/set FMU "
-                       "state, which the plant does not support (use method='pulse')")
+    source = str(getattr(plant, "path", "plant"))
+    if method == "state" and not has_state:
+        raise FmuError(f"{source}: method 'state' needs get/set FMU state, which the plant "
+                       "does not support (use method='batched' or 'pulse')")
     t0 = time.perf_counter()
-    g = np.zeros((n * ny, n * nu))
-    steps, trials, violation = 0, 0, 0.0
-    plant.reset()
-    trials += 1
-    states = []
-    if method == "state":
-        buf = np.zeros(len(plant.output_names))
-        try:
-            for k in range(n):
-                states.append(plant.get_state())
-                plant.step(u[k], dt)
-                plant.read(buf)
-            steps += n
-            for k in range(n):
-                for j in range(nu):
-                    pair = []
-                    for sign in (1.0, -1.0):
-                        plant.set_state(states[k])
-                        uk = u[k].copy()
-                        uk[j] += sign * h[j]
-                        pair.append(_run(plant, u, dt, rows, start=k, first=uk))
-                        steps += n - k
-                    col = (pair[0] - pair[1]) / (2.0 * h[j])
-                    g[k * ny:, k * nu + j] = col.ravel()
-        finally:
-            free = getattr(plant, "free_state", None)
-            for state in states if free is not None else ():
-                free(state)
+    info: dict[str, Any] = {"eps": h.tolist(), "n_steps": n, "rows": rows.tolist(),
+                            "relative_error": None}
+    used = "batched" if method == "auto" else method
+    if used == "batched":
+        g, trials = batched_lifted_plant(plant, u, dt, rows, h)
+        steps = trials * n
+    elif used == "state":
+        g, steps = _state_sweeps(plant, u, dt, rows, h)
+        trials = 1
     else:
-        for k in range(n):
-            for j in range(nu):
-                pair = []
-                for sign in (1.0, -1.0):
-                    up = u.copy()
-                    up[k, j] += sign * h[j]
-                    plant.reset()
-                    pair.append(_run(plant, up, dt, rows))
-                    trials += 1
-                    steps += n
-                col = (pair[0] - pair[1]) / (2.0 * h[j])
-                violation = max(violation, float(np.max(np.abs(col[:k]), initial=0.0)))
-                g[k * ny:, k * nu + j] = col[k:].ravel()
-    info = {"method": method, "eps": h.tolist(), "steps": steps, "trials": trials,
-            "seconds": time.perf_counter() - t0, "n_steps": n, "rows": rows.tolist()}
-    if method == "pulse":
+        g, trials, violation = _pulse_trials(plant, u, dt, rows, h)
+        steps = trials * n
         info["causality_violation"] = violation
+    if check or method == "auto":
+        err = identification_error(plant, g, u, dt, rows, h, seed)
+        trials, steps = trials + 2, steps + 2 * n
+        if method == "auto" and err > AUTO_TOLERANCE and has_state:
+            info["batched_error"] = err
+            used = "state"
+            g, more = _state_sweeps(plant, u, dt, rows, h)
+            err = identification_error(plant, g, u, dt, rows, h, seed)
+            trials, steps = trials + 3, steps + more + 2 * n
+        elif method == "auto" and err > AUTO_TOLERANCE:
+            warnings.warn(
+                f"{source}: the batched (LTI) identification misses {err:.2g} of the response "
+                f"to a random input (> {AUTO_TOLERANCE:g}): the plant is not linear "
+                "time-invariant about the operating point, and it cannot get/set its state; "
+                "use [analysis] method = 'pulse' for the exact (slow) LTV identification",
+                IdentificationWarning, stacklevel=2)
+        info["relative_error"] = err
+    names = tuple(getattr(plant, "input_names", ()))
+    last = np.zeros(len(plant.output_names))
+    plant.read(last)  # outputs at the end of the last trial: the scale of y
+    scale = float(np.max(np.abs(last[rows]), initial=0.0))
+    info["no_effect"] = warn_if_near_zero(g, nu, rows.size, h, names, scale, source)
+    info.update(method=used, steps=steps, trials=trials, seconds=time.perf_counter() - t0)
     return g, info
 
 
@@ -333,36 +415,60 @@ def linearise_fmu_along(
     return FmuLinearisation(lin, ac, bc, states, ders, discretisation)
 
 
+def _settings(config: ExperimentConfig, **given: Any) -> dict[str, Any]:
+    """Identification settings: arguments given (not None) override ``config.analysis``."""
+    a = config.analysis
+    out = {"max_samples": a.horizon, "method": a.method, "eps": a.eps, "check": a.check,
+           "seed": a.seed, "u_nominal": None}
+    if a.operating_point:
+        out["u_nominal"] = np.asarray(a.operating_point, float)
+    out.update({k: v for k, v in given.items() if v is not None})
+    return out
+
+
 def identify_experiment(
     config: ExperimentConfig,
     *,
     fmu_path: str | Path | None = None,
     u_nominal: np.ndarray | None = None,
-    max_samples: int = 300,
-    method: str = "auto",
+    max_samples: int | None = None,
+    method: str | None = None,
     eps: float | Sequence[float] | None = None,
+    check: bool | None = None,
+    seed: int | None = None,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """:func:`identify_lifted_plant` of ``config``'s plant over its first ``max_samples`` steps.
 
-    The rows of ``G`` are the tracked outputs, then their velocity outputs (if mapped);
-    the plant is opened as in a run (parameters, start values, ``align_start``).
+    Settings left at ``None`` come from ``config.analysis`` (``horizon``, ``method``,
+    ``operating_point``, ``eps``, ``check``, ``seed``). ``u_nominal`` may be one row (a
+    constant operating input) or ``(>= N, nu)``. The rows of ``G`` are the tracked
+    outputs, then their velocity outputs (if mapped); the plant is opened as in a run
+    (parameters, start values, scales, ``align_start``).
     """
     from ilc_cosim.master.plant_setup import open_plant
 
+    opt = _settings(config, u_nominal=u_nominal, max_samples=max_samples, method=method,
+                    eps=eps, check=check, seed=seed)
     pc = config.plant
     if fmu_path is not None:
         pc = dataclasses.replace(pc, fmu=str(fmu_path), model=None)
     dt = config.trial.step
-    n = min(int(round(config.trial.duration / dt)), int(max_samples))
+    n = min(int(round(config.trial.duration / dt)), int(opt["max_samples"]))
     nout = len(pc.outputs) * (2 if pc.velocities else 1)
     values, rates = config.reference.evaluate(np.zeros(1))
     order = [config.reference.signal_names.index(nm) for nm in pc.outputs]
     with open_plant(pc, r0=values[0, order], rd0=rates[0, order]) as handle:
         plant = handle.plant
         nu = len(plant.input_names)
-        u = np.zeros((n, nu)) if u_nominal is None else np.asarray(u_nominal, float)[:n]
-        g, info = identify_lifted_plant(plant, u, dt, method=method, eps=eps,
-                                        outputs=list(range(nout)))
+        un = opt["u_nominal"]
+        if un is None:
+            u = np.zeros((n, nu))
+        else:
+            un = np.asarray(un, float)
+            u = np.broadcast_to(un, (n, nu)).copy() if un.ndim == 1 else un[:n]
+        g, info = identify_lifted_plant(plant, u, dt, method=opt["method"], eps=opt["eps"],
+                                        outputs=list(range(nout)), check=opt["check"],
+                                        seed=opt["seed"])
         info["fmu"] = handle.info.get("fmu", str(pc.fmu))
     return g, info
 
@@ -373,8 +479,8 @@ def analyze_fmu_law(
     *,
     fmu_path: str | Path | None = None,
     u_nominal: np.ndarray | None = None,
-    max_samples: int = 300,
-    method: str = "auto",
+    max_samples: int | None = None,
+    method: str | None = None,
     eps: float | Sequence[float] | None = None,
     identified: tuple[np.ndarray, dict] | None = None,
 ):
@@ -389,11 +495,11 @@ def analyze_fmu_law(
         Analyse this FMU instead of ``config.plant``'s (same variable mapping).
     u_nominal : ndarray, shape (>= N, nu) or None
         Input to linearise about (default zero: the first stored input of a run).
-    max_samples : int
-        Steps ``N`` analysed at most (the lifted matrices are dense: cost ``~ nu N^2``
-        FMU steps and ``O((N nu)^3)`` for the norm).
+    max_samples : int or None
+        Steps ``N`` analysed at most (default ``config.analysis.horizon``; the lifted
+        matrices are dense: ``O((N nu)^3)`` for the norm).
     method, eps
-        See :func:`identify_lifted_plant`.
+        See :func:`identify_lifted_plant` (default: ``config.analysis``).
     identified : (G, info) or None
         A lifted plant to reuse (all outputs and velocities of ``config.plant``).
 
@@ -404,9 +510,11 @@ def analyze_fmu_law(
     pc = config.plant
     if fmu_path is not None:
         pc = dataclasses.replace(pc, fmu=str(fmu_path), model=None)
+    opt = _settings(config, u_nominal=u_nominal, max_samples=max_samples)
+    u_nominal = opt["u_nominal"]
     dt = config.trial.step
     n_full = int(round(config.trial.duration / dt))
-    n = min(n_full, int(max_samples))
+    n = min(n_full, int(opt["max_samples"]))
     nout, has_vel = len(pc.outputs), bool(pc.velocities)
     kp, kd = zero_error_gains(law, nout)
     fd_rates = not has_vel and np.any(kd != 0)
@@ -442,6 +550,10 @@ def analyze_fmu_law(
     assumptions.append(
         "nominal input: " + ("zero (the first stored input of a run)" if u_nominal is None
                              else "as given"))
+    err = info.get("relative_error")
+    if err is not None:
+        assumptions.append(f"identification error estimate: {err:.2g} (relative, response "
+                           "to one random input of pulse size)")
     if n < n_full:
         assumptions.append(f"trial truncated to its first {n} of {n_full} steps "
                            f"({n * dt:g} s) for the dense lifted plant")
@@ -449,9 +561,10 @@ def analyze_fmu_law(
         assumptions.append("error rate: the master's backward difference (e_k - e_{k-1})/dt")
     assumptions.append("gains at zero error only (no gain-box worst case); no frozen-time "
                        "symbol rate or frequency response (no state-space model)")
+    err_text = "" if err is None else f", error estimate {err:.2g}"
     text = (f"lifted plant of FMU {source} identified by {info['method']!r} central "
             f"differences (eps = {info['eps']}, {info['steps']} FMU steps, "
-            f"{info['seconds']:.2f} s), {n} steps of dt = {dt:g} s")
+            f"{info['seconds']:.2f} s{err_text}), {n} steps of dt = {dt:g} s")
     return ConvergenceReport(
         law=law.name, mode=law.mode, spectral_radius=rho, norm_bound=norm,
         converges=rho < 1.0, monotonic=norm < 1.0, predicted_contraction=norm,

@@ -30,9 +30,12 @@ class Verdict:
 
     Attributes
     ----------
-    status : {"converged", "iteration_limit", "diverged"}
+    status : {"converged", "iteration_limit", "diverged", "fmu_error"}
+        ``fmu_error``: an FMI call failed (or the isolated FMU crashed or hung) during a
+        trial; separate from ``diverged`` (the learning itself failed).
     reason : str
-        One line, e.g. ``"max |e| 3.1e+02 rad exceeds 100 x the first trial's"``.
+        One line, e.g. ``"max |e| 3.1e+02 rad exceeds 100 x the first trial's"``; for
+        ``fmu_error`` the FMU file, the call, the FMI status, the time and the FMU's log.
     iterations : int
         Trials run.
     """
@@ -43,8 +46,8 @@ class Verdict:
 
     @property
     def ok(self) -> bool:
-        """False when the law diverged."""
-        return self.status != "diverged"
+        """False when the law diverged or its FMU failed."""
+        return self.status not in ("diverged", "fmu_error")
 
 
 @dataclass(frozen=True)
@@ -98,7 +101,7 @@ class ExperimentResult:
 
     @property
     def ok(self) -> bool:
-        """True when no law diverged."""
+        """True when no law diverged and no FMU failed."""
         return all(lr.verdict.ok for lr in self.laws)
 
 
@@ -221,7 +224,7 @@ def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int) -> Verdic
     if m.nonfinite is not None:
         return Verdict("diverged", f"trial {k}: {m.nonfinite}", k)
     if m.failure is not None:
-        return Verdict("diverged", f"trial {k}: {m.failure}", k)
+        return Verdict("fmu_error", f"trial {k}: {m.failure}", k)
     first = metrics[0].max_tracked_error
     factor = cfg.stop.divergence_factor
     if k > 1 and m.max_tracked_error > factor * max(first, np.finfo(float).tiny):

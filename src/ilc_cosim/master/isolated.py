@@ -137,6 +137,7 @@ class IsolatedFmuPlant:
         parameters: Mapping[str, float] | None = None,
         start_values: Mapping[str, float] | None = None,
         timeout: float = 60.0,
+        **fmu_options: Any,
     ) -> None:
         if not (isinstance(timeout, (int, float)) and timeout > 0):
             raise FmuError(f"{path}: timeout: expected a number of seconds > 0, got {timeout!r}")
@@ -145,7 +146,8 @@ class IsolatedFmuPlant:
         self._kwargs = dict(path=str(path), inputs=tuple(inputs), outputs=tuple(outputs),
                             velocity_of=dict(velocity_of or {}),
                             parameters=dict(parameters or {}),
-                            start_values=dict(start_values or {}))
+                            start_values=dict(start_values or {}),
+                            **fmu_options)  # scales, interface, solver, ... (FmuPlant's)
         self._ctx = mp.get_context("spawn")
         self._proc: Any = None
         self._conn: Any = None
@@ -163,6 +165,7 @@ class IsolatedFmuPlant:
         self.fmi_version: int = info["fmi_version"]
         self.checksum: str = info["checksum"]
         self.input_limits = info["input_limits"]
+        self.interface: str = info.get("interface", "co_simulation")
         self._y = np.zeros(len(self.output_names))
 
     # -- worker management -------------------------------------------------------------
@@ -336,7 +339,7 @@ def _worker_main(conn: Any, kwargs: dict, workdir: str) -> None:  # pragma: no c
         "input_names": plant.input_names, "output_names": plant.output_names,
         "velocity_of": plant.velocity_of, "model_name": plant.model_name,
         "fmi_version": plant.fmi_version, "checksum": plant.checksum,
-        "input_limits": plant.input_limits,
+        "input_limits": plant.input_limits, "interface": plant.interface,
     }))
     y = np.zeros(len(plant.output_names))
     runner = None

@@ -95,7 +95,9 @@ def open_plant(
         else:
             path = cfg.fmu
         kwargs = dict(inputs=cfg.inputs, outputs=cfg.output_order, velocity_of=velocity_of,
-                      parameters=cfg.parameters, start_values=start)
+                      parameters=cfg.parameters, start_values=start, scales=cfg.scales,
+                      interface=cfg.interface, solver=cfg.solver, rtol=cfg.rtol,
+                      n_substeps=cfg.n_substeps)
         if cfg.isolated:
             from ilc_cosim.master.isolated import IsolatedFmuPlant
 
@@ -106,7 +108,12 @@ def open_plant(
             "kind": "fmu", "model": plant.model_name, "fmu": str(path),
             "fmi_version": plant.fmi_version, "sha256": plant.checksum,
             "n_substeps": cfg.n_substeps if cfg.fmu is None else None,
+            "interface": getattr(plant, "interface", "co_simulation"),
         }
+        if info["interface"] == "model_exchange":
+            info.update(solver=cfg.solver, n_substeps=cfg.n_substeps, rtol=cfg.rtol)
+        if cfg.scales:
+            info["scales"] = dict(cfg.scales)
         if cfg.isolated:
             info.update(isolated=True, timeout=cfg.timeout)
     try:

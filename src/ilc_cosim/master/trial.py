@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ilc_cosim.exceptions import BuildError, FmuError, IlcWarning
+from ilc_cosim.exceptions import BuildError, DivergenceError, FmuError, IlcWarning
 from ilc_cosim.learning.law import LearningLaw
 from ilc_cosim.master.compiled import RowEvaluator
 from ilc_cosim.plants.protocol import Plant
@@ -149,7 +149,7 @@ class TrialRunner:
         b = self._buffers
         step_fn = law.step_function(n)
         if (compiled and native and hasattr(plant, "native_interface")
-                and self._limits is None):
+                and getattr(plant, "supports_native", True) and self._limits is None):
             from ilc_cosim.master.native_loop import CompiledTrialLoop
 
             try:
@@ -252,6 +252,8 @@ class TrialRunner:
                     plant.step(u[k], dt)
         except FmuError as exc:  # an FMU failure ends the trial, not the run
             return str(exc)
+        except DivergenceError:  # a non-finite input the plant refused: metrics flag it
+            return None
         finally:
             if clipped:
                 self._warn_clipped(iteration, clipped)

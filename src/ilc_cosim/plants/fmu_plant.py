@@ -1,15 +1,17 @@
-"""A :class:`~ilc_cosim.plants.Plant` backed by any FMI 2.0 / 3.0 co-simulation FMU (fmpy).
+"""A :class:`~ilc_cosim.plants.Plant` backed by any FMI 2.0 / 3.0 FMU (fmpy), co-simulation
+or model exchange.
 
-Names are mapped to value references once, in the constructor. The per-step calls
-(:meth:`FmuPlant.step`, :meth:`FmuPlant.read`) go straight to the FMU's C functions with
-preallocated ctypes arrays and numpy buffers: nothing is allocated and nothing is looked
-up by name.
+Names are mapped to value references once, in the constructor
+(:mod:`ilc_cosim.plants.fmu_variables`: types, FMI 3 arrays, scales, causality). The
+per-step calls (:meth:`FmuPlant.step`, :meth:`FmuPlant.read`) go straight to the FMU's C
+functions with preallocated ctypes arrays and numpy buffers: nothing is allocated and
+nothing is looked up by name. A model-exchange FMU is integrated between communication
+points by :mod:`ilc_cosim.plants.model_exchange`.
 """
 
 from __future__ import annotations
 
 import ctypes
-import difflib
 import hashlib
 import shutil
 from collections import deque
@@ -21,46 +23,62 @@ import numpy as np
 
 from ilc_cosim.exceptions import FmuError
 from ilc_cosim.plants.archive import ArchiveLimits, safe_extract
+from ilc_cosim.plants.fmu_extras import FmuExtras
 from ilc_cosim.plants.fmu_handles import (
     FmuState,
     NativeInterface,
-    read_cosimulation_description,
+    read_fmu_description,
     status_name,
+)
+from ilc_cosim.plants.fmu_variables import (
+    ParameterValue,
+    SignalBus,
+    resolve_parameter,
+    resolve_signals,
+    set_parameter,
 )
 
 __all__ = ["FmuPlant", "FmuState", "NativeInterface"]  # the last two re-exported
 
 _REAL_TYPES = {"Real", "Float64"}
-_INT_TYPES = {"Integer", "Int32"}
-_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
-def _bound(value: Any, default: float) -> float:
-    try:
-        return float(value) if value is not None else default
-    except (TypeError, ValueError):
-        return default
-
-
-class FmuPlant:
-    """A plant stepped through an FMI 2.0 or 3.0 co-simulation FMU.
+class FmuPlant(FmuExtras):
+    """A plant stepped through an FMI 2.0 or 3.0 FMU: co-simulation (one ``doStep`` per
+    communication step) or model exchange (integrated by the master, see
+    :mod:`ilc_cosim.plants.model_exchange`).
 
     Parameters
     ----------
     path : path-like
         The ``.fmu`` file.
     inputs : sequence of str
-        FMU input variables (Real / Float64, causality input), in the order of the
-        ``u`` vectors given to :meth:`step`.
+        FMU input variables (causality input), in the order of the ``u`` vectors given to
+        :meth:`step`: scalars, FMI 3 array elements (``"u[2]"``, 1-based) or whole arrays
+        (``"u"``: all elements, row-major). Types: Float64/Real, Float32, Int32/Integer,
+        Int64, Boolean (conversion rules in :mod:`ilc_cosim.plants.fmu_variables`).
     outputs : sequence of str
-        FMU variables (Real / Float64) to read, in the order :meth:`read` writes them.
+        FMU variables to read, in the order :meth:`read` writes them (causality output;
+        a local variable, e.g. a continuous state, with an :class:`FmuWarning`).
     velocity_of : Mapping[str, str] or None
         Position-output -> velocity-output pairs (names among ``outputs``).
-    parameters : Mapping[str, float] or None
-        Values set by name before initialisation (and again after every reset);
-        Real/Float64 or Integer/Int32 variables.
-    start_values : Mapping[str, float] or None
+    parameters : Mapping[str, float or sequence] or None
+        Values set by name before initialisation (and again after every reset): numbers
+        for scalars and elements, row-major lists for arrays; any numeric or Boolean type.
+        FMI 3 structural parameters (e.g. an array size) are set in Configuration Mode.
+    start_values : Mapping[str, float or sequence] or None
         Start values set by name before initialisation, e.g. ``{"q1_0": 0.3}``.
+    scales : Mapping[str, float] or None
+        Scale per input or output name (default 1): the FMU receives ``scale * u``; the
+        master sees ``scale * y``. ``-1`` turns a negative-gain plant into a positive one.
+    interface : {"auto", "co_simulation", "model_exchange"}
+        ``"auto"``: co-simulation if the FMU offers it, else model exchange.
+    solver : {"cvode", "rk4", "euler"}
+        Model exchange only: CVode (adaptive BDF, ``rtol``) or ``n_substeps`` fixed steps.
+    n_substeps : int
+        Model exchange, fixed-step solvers: substeps per communication step.
+    rtol : float
+        Model exchange, CVode: relative tolerance.
     instance_name : str
         FMI instance name.
     limits : ArchiveLimits or None
@@ -70,14 +88,17 @@ class FmuPlant:
     Attributes
     ----------
     input_limits : (ndarray, ndarray)
-        ``min`` and ``max`` of each input from the model description (-inf / inf where
-        none is declared).
+        ``min`` and ``max`` of each input signal in master units (declared limits divided
+        by the scale; -inf / inf where none is declared).
+    interface : str
+        ``"co_simulation"`` or ``"model_exchange"``.
 
     Raises
     ------
     FmuError
-        If the file is not an FMU, is FMI 1.0 or model-exchange-only, or a name is
-        unknown or of the wrong type; the message names the file.
+        If the file is not an FMU, is FMI 1.0, lacks the requested interface, or a name
+        is unknown, of an unsupported type or of the wrong causality; the message names
+        the file and the variable.
     """
 
     def __init__(
@@ -87,8 +108,13 @@ class FmuPlant:
         inputs: Sequence[str],
         outputs: Sequence[str],
         velocity_of: Mapping[str, str] | None = None,
-        parameters: Mapping[str, float] | None = None,
-        start_values: Mapping[str, float] | None = None,
+        parameters: Mapping[str, Any] | None = None,
+        start_values: Mapping[str, Any] | None = None,
+        scales: Mapping[str, float] | None = None,
+        interface: str = "auto",
+        solver: str = "cvode",
+        n_substeps: int = 10,
+        rtol: float = 1e-6,
         instance_name: str = "ilc",
         limits: ArchiveLimits | None = None,
     ) -> None:
@@ -98,87 +124,89 @@ class FmuPlant:
         self._unzip_dir: Path | None = None
         self._states: dict[int, FmuState] = {}
         self._closed = False
-        md, self._cs_attrs = read_cosimulation_description(self.path, limits)
+        md, self.interface, self._attrs = read_fmu_description(self.path, limits, interface)
         self.model_description = md
         self.fmi_version = 2 if md.fmiVersion == "2.0" else 3
         self.model_name: str = md.modelName
         self._vars = {v.name: v for v in md.modelVariables}
-        self.input_names = tuple(inputs)
-        self.output_names = tuple(outputs)
-        in_vars = [self._variable(n, "input", real=True) for n in self.input_names]
-        for v in in_vars:
-            if v.causality != "input":
-                raise FmuError(f"{self.path}: variable {v.name!r} is not an input "
-                               f"(causality {v.causality!r})")
-        self.input_limits = (np.array([_bound(v.min, -np.inf) for v in in_vars]),
-                             np.array([_bound(v.max, np.inf) for v in in_vars]))
-        out_vars = [self._variable(n, "output", real=True) for n in self.output_names]
+        given = {**dict(start_values or {}), **dict(parameters or {})}
+        scales = dict(scales or {})
+        unknown = [n for n in scales if n not in set(inputs) | set(outputs)]
+        if unknown:
+            raise FmuError(f"{self.path}: scale given for {unknown[0]!r}, which is neither a "
+                           "mapped input nor a mapped output")
+        self._in_signals = resolve_signals(inputs, self._vars, direction="input",
+                                           parameters=given, scales=scales, path=self.path)
+        self._out_signals = resolve_signals(outputs, self._vars, direction="output",
+                                            parameters=given, scales=scales, path=self.path)
+        self.input_names = tuple(s.name for s in self._in_signals)
+        self.output_names = tuple(s.name for s in self._out_signals)
         self.velocity_of = dict(velocity_of or {})
         for pos, vel in self.velocity_of.items():
             for n in (pos, vel):
                 if n not in self.output_names:
                     raise FmuError(f"{self.path}: velocity_of names {n!r}, which is not among "
                                    f"the outputs ({', '.join(self.output_names)})")
-        self._settings: list[tuple[Any, float]] = []
+        self._settings: list[ParameterValue] = []
         for kind, values in (("parameter", parameters), ("start value", start_values)):
             for name, value in (values or {}).items():
-                var = self._variable(name, kind, real=False)
-                if var.type not in _REAL_TYPES | _INT_TYPES:
-                    raise FmuError(f"{self.path}: {kind} {name!r} has type {var.type}; "
-                                   "expected a Real/Float64 or Integer/Int32 variable")
-                self._settings.append((var, value))
+                self._settings.append(resolve_parameter(name, value, self._vars, given, kind,
+                                                        self.path))
         self.checksum = hashlib.sha256(self.path.read_bytes()).hexdigest()
         self.t = 0.0
         self._log: deque[str] = deque(maxlen=20)
-        n_in, n_out = len(in_vars), len(out_vars)
-        self._vr_in = (ctypes.c_uint * max(n_in, 1))(*[v.valueReference for v in in_vars])
-        self._vr_out = (ctypes.c_uint * max(n_out, 1))(*[v.valueReference for v in out_vars])
-        self._n_in, self._n_out = n_in, n_out
-        self._u_buf = np.zeros(max(n_in, 1))
-        self._y_buf = np.zeros(max(n_out, 1))
-        self._u_ptr = self._u_buf.ctypes.data_as(_DOUBLE_P)
-        self._y_ptr = self._y_buf.ctypes.data_as(_DOUBLE_P)
-        self._y_view = self._y_buf[:n_out]
-        self._u_view = self._u_buf[:n_in]
+        self._me = None
+        if self.interface == "model_exchange":
+            from ilc_cosim.plants.model_exchange import ModelExchangeStepper
+
+            self._me = ModelExchangeStepper(self, solver=solver, n_substeps=n_substeps,
+                                            rtol=rtol)
         try:
             self._load(instance_name)
+            self._in = SignalBus(self._in_signals, self.fmi_version, self._fmu.dll, setter=True)
+            self._out = SignalBus(self._out_signals, self.fmi_version, self._fmu.dll,
+                                  setter=False)
+            self.input_limits = self._in.limits()
             self._initialise()
         except BaseException:
             self.close()
             raise
 
+    @property
+    def scales(self) -> dict[str, float]:
+        """Scale of every mapped signal (1.0 where none was given)."""
+        return {s.name: s.scale for s in (*self._in_signals, *self._out_signals)}
+
     # -- set-up ----------------------------------------------------------------------
     def _variable(self, name: str, kind: str, *, real: bool) -> Any:
         var = self._vars.get(name)
         if var is None:
-            lower: dict[str, list[str]] = {}
-            for n in self._vars:
-                lower.setdefault(n.lower(), []).append(n)
-            close = [n for key in difflib.get_close_matches(name.lower(), list(lower), n=3)
-                     for n in lower[key]]
-            hint = f"; close matches: {', '.join(close)}" if close else ""
-            if len(self._vars) <= 30:
-                hint += f" (variables: {', '.join(self._vars)})"
-            raise FmuError(f"{self.path}: no variable named {name!r} (wanted as {kind}){hint}")
+            from ilc_cosim.plants.fmu_variables import _unknown
+
+            raise _unknown(name, self._vars, kind, self.path)
         if real and var.type not in _REAL_TYPES:
             raise FmuError(f"{self.path}: {kind} {name!r} has type {var.type}; "
                            "expected a Real (FMI 2) / Float64 (FMI 3) variable")
+        if real and getattr(var, "dimensions", None):
+            raise FmuError(f"{self.path}: {kind} {name!r} is an array; expected a scalar")
         return var
 
     def _load(self, instance_name: str) -> None:
         md = self.model_description
         self._unzip_dir = safe_extract(self.path, self._limits)
+        me = self.interface == "model_exchange"
+        element = md.modelExchange if me else md.coSimulation
         kwargs = dict(guid=md.guid, unzipDirectory=str(self._unzip_dir),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+                      modelIdentifier=element.modelIdentifier, instanceName=instance_name)
         try:
             if self.fmi_version == 2:
-                from fmpy.fmi2 import FMU2Slave
+                from fmpy.fmi2 import FMU2Model, FMU2Slave
 
-                self._fmu = FMU2Slave(**kwargs)
+                self._fmu = (FMU2Model if me else FMU2Slave)(**kwargs)
             else:
-                from fmpy.fmi3 import FMU3Slave
+                from fmpy.fmi3 import FMU3Model, FMU3Slave
 
-                self._fmu = FMU3Slave(**kwargs)
+                self._fmu = (FMU3Model if me else FMU3Slave)(**kwargs)
         except Exception as exc:
             raise FmuError(f"{self.path}: cannot load the FMU's shared library: {exc}") from exc
         self._instantiate()
@@ -187,7 +215,7 @@ class FmuPlant:
         real = "Real" if self.fmi_version == 2 else "Float64"
         self._c_set_real = getattr(dll, f"{p}Set{real}")
         self._c_get_real = getattr(dll, f"{p}Get{real}")
-        self._c_do_step = getattr(dll, f"{p}DoStep")
+        self._c_do_step = None if me else getattr(dll, f"{p}DoStep")
         if self.fmi_version == 3:
             self._flags = [ctypes.c_bool(False) for _ in range(3)]
             self._last_time = ctypes.c_double(0.0)
@@ -230,30 +258,49 @@ class FmuPlant:
             raise FmuError(f"{self.path}: instantiation failed: {exc}{self._log_tail()}") from exc
         self._comp = fmu.component
 
-    def _apply_settings(self) -> None:
-        for var, value in self._settings:
+    def _apply_settings(self, structural: bool) -> None:
+        for p in self._settings:
+            if p.structural != structural:
+                continue
             try:
-                if var.type in _REAL_TYPES:
-                    (self._fmu.setReal if self.fmi_version == 2 else self._fmu.setFloat64)(
-                        [var.valueReference], [float(value)])
-                else:
-                    (self._fmu.setInteger if self.fmi_version == 2 else self._fmu.setInt32)(
-                        [var.valueReference], [int(value)])
+                set_parameter(self._fmu, self.fmi_version, p)
             except Exception as exc:
-                raise FmuError(f"{self.path}: setting {var.name!r} = {value!r} failed: "
-                               f"{exc}{self._log_tail()}") from exc
+                raise FmuError(f"{self.path}: setting {p.name!r} = {list(p.values)!r} "
+                               f"({p.variable.type}, causality {p.variable.causality!r}) "
+                               f"failed: {exc}{self._log_tail()}") from exc
+
+    def _configure(self) -> None:
+        """FMI 3 structural parameters: set in Configuration Mode (after instantiation)."""
+        if not any(p.structural for p in self._settings):
+            return
+        if self.fmi_version == 2:  # pragma: no cover - FMI 2 has no structural parameters
+            self._apply_settings(True)
+            return
+        try:
+            self._fmu.enterConfigurationMode()
+            self._apply_settings(True)
+            self._fmu.exitConfigurationMode()
+        except FmuError:
+            raise
+        except Exception as exc:
+            raise FmuError(f"{self.path}: Configuration Mode failed: {exc}"
+                           f"{self._log_tail()}") from exc
 
     def _initialise(self) -> None:
         fmu = self._fmu
         try:
+            self._configure()
             if self.fmi_version == 2:
                 fmu.setupExperiment(startTime=0.0)
-                self._apply_settings()
+                self._apply_settings(False)
                 fmu.enterInitializationMode()
             else:
-                self._apply_settings()
+                self._apply_settings(False)
                 fmu.enterInitializationMode(startTime=0.0)
             fmu.exitInitializationMode()
+            self.t = 0.0
+            if self._me is not None:
+                self._me.start()
         except FmuError:
             raise
         except Exception as exc:
@@ -286,28 +333,15 @@ class FmuPlant:
 
     def read(self, out: np.ndarray) -> None:
         """Write the current outputs into ``out`` (shape ``(n_outputs,)``), in place."""
-        if self.fmi_version == 2:
-            status = self._c_get_real(self._comp, self._vr_out, self._n_out, self._y_ptr)
-        else:
-            status = self._c_get_real(self._comp, self._vr_out, self._n_out, self._y_ptr,
-                                      self._n_out)
-        if status > 1:
-            self._fail("reading the outputs", status)
-        np.copyto(out, self._y_view)
+        self._out.read(self._comp, out, self._fail)
 
     def set_inputs(self, u: np.ndarray) -> None:
         """Set the inputs to ``u`` without stepping (e.g. before a directional derivative)."""
-        np.copyto(self._u_view, u)
-        if self.fmi_version == 2:
-            status = self._c_set_real(self._comp, self._vr_in, self._n_in, self._u_ptr)
-        else:
-            status = self._c_set_real(self._comp, self._vr_in, self._n_in, self._u_ptr,
-                                      self._n_in)
-        if status > 1:
-            self._fail("setting the inputs", status)
+        self._in.write(self._comp, u, self._fail)
 
     def get_real(self, names: Sequence[str]) -> np.ndarray:
-        """Current values of the Real/Float64 variables ``names`` (not for the hot path)."""
+        """Current values of the scalar Real/Float64 variables ``names`` (not for the hot
+        path; no scale applied)."""
         self._check_open()
         vrs = [self._variable(n, "variable", real=True).valueReference for n in names]
         try:
@@ -318,8 +352,14 @@ class FmuPlant:
         return np.asarray(values, dtype=float)
 
     def step(self, u: np.ndarray, dt: float) -> None:
-        """Apply ``u`` (held constant) and advance by ``dt`` seconds with one doStep."""
-        self.set_inputs(u)
+        """Apply ``u`` (held constant) and advance by ``dt`` seconds: one doStep
+        (co-simulation) or an integration with event handling (model exchange)."""
+        self._in.write(self._comp, u, self._fail)
+        if self._me is not None:
+            self._me.inputs_changed(u)
+            self._me.advance(self.t, dt)
+            self.t += dt
+            return
         if self.fmi_version == 2:
             status = self._c_do_step(self._comp, self.t, dt, 1)
         else:
@@ -333,13 +373,27 @@ class FmuPlant:
             self._fail(f"doStep from t = {self.t!r} s to t = {self.t + dt!r} s", status)
         self.t += dt
 
+    @property
+    def supports_native(self) -> bool:
+        """Whether :meth:`native_interface` can drive this plant from C: co-simulation with
+        scalar Float64 inputs and outputs and unit scales only."""
+        return self.interface == "co_simulation" and self._in.plain and self._out.plain
+
     def native_interface(self) -> NativeInterface:
         """Addresses of the FMI functions and buffers, for a loop compiled to C.
 
         The addresses are valid until :meth:`close` (or a re-instantiation in
         :meth:`reset`: fetch them again after every reset).
+
+        Raises
+        ------
+        FmuError
+            Unless :attr:`supports_native`.
         """
         self._check_open()
+        if not self.supports_native:
+            raise FmuError(f"{self.path}: no native interface for a model-exchange FMU or a "
+                           "mapping with arrays, non-Float64 types or scales")
 
         def addr(fn: Any) -> int:
             return ctypes.cast(fn, ctypes.c_void_p).value or 0
@@ -350,10 +404,10 @@ class FmuPlant:
             set_real=addr(self._c_set_real),
             get_real=addr(self._c_get_real),
             do_step=addr(self._c_do_step),
-            vr_in=self._vr_in,
-            vr_out=self._vr_out,
-            n_in=self._n_in,
-            n_out=self._n_out,
+            vr_in=self._in.groups[0].vr if self._in.groups else (ctypes.c_uint * 1)(),
+            vr_out=self._out.groups[0].vr if self._out.groups else (ctypes.c_uint * 1)(),
+            n_in=self._in.n,
+            n_out=self._out.n,
         )
 
     def finish_native(self, t: float, failure: tuple[str, int] | None = None) -> None:
@@ -374,101 +428,9 @@ class FmuPlant:
         raise FmuError(f"{self.path}: {what} failed at t = {self.t!r} s with FMI status "
                        f"{status} ({status_name(status)}){self._log_tail()}")
 
-    # -- extras ----------------------------------------------------------------------
-    def get_state(self) -> FmuState:
-        """Snapshot the FMU's complete state (requires ``canGetAndSetFMUstate``)."""
-        self._check_open()
-        self._require("canGetAndSetFMUstate", "canGetAndSetFMUState", "getting the FMU state")
-        try:
-            ptr = (self._fmu.getFMUstate() if self.fmi_version == 2
-                   else self._fmu.getFMUState())
-        except Exception as exc:
-            raise FmuError(f"{self.path}: getting the FMU state failed: {exc}") from exc
-        state = FmuState(ptr, self.t, id(self))
-        self._states[id(state)] = state
-        return state
-
-    def free_state(self, state: FmuState) -> None:
-        """Release a snapshot taken by :meth:`get_state` (idempotent for this plant)."""
-        if self._states.pop(id(state), None) is None or self._closed:
-            return
-        try:
-            if self.fmi_version == 2:
-                self._fmu.freeFMUstate(state.pointer)
-            else:
-                self._fmu.freeFMUState(state.pointer)
-        except Exception as exc:
-            raise FmuError(f"{self.path}: freeing the FMU state failed: {exc}") from exc
-
-    def set_state(self, state: FmuState) -> None:
-        """Restore a snapshot taken by :meth:`get_state` of this plant."""
-        self._check_open()
-        if (not isinstance(state, FmuState) or state.owner != id(self)
-                or self._states.get(id(state)) is not state):
-            raise FmuError(f"{self.path}: set_state needs a live state from this plant's get_state")
-        try:
-            if self.fmi_version == 2:
-                self._fmu.setFMUstate(state.pointer)
-            else:
-                self._fmu.setFMUState(state.pointer)
-        except Exception as exc:
-            raise FmuError(f"{self.path}: setting the FMU state failed: {exc}") from exc
-        self.t = state.time
-
-    def directional_derivative(
-        self, unknowns: Sequence[str], knowns: Sequence[str], seed: Sequence[float] | np.ndarray
-    ) -> np.ndarray:
-        """Directional derivative ``sum_j d unknown_i / d known_j * seed_j`` at the current point.
-
-        Parameters
-        ----------
-        unknowns : sequence of str
-            Names of the differentiated variables (e.g. outputs, ``der(q1)``).
-        knowns : sequence of str
-            Names of the variables differentiated with respect to (inputs, states).
-        seed : array_like
-            One value per known.
-
-        Returns
-        -------
-        numpy.ndarray
-            One value per unknown.
-        """
-        self._check_open()
-        self._require("providesDirectionalDerivative", "providesDirectionalDerivatives",
-                      "directional derivatives")
-        seed = np.asarray(seed, dtype=float).ravel()
-        if seed.shape != (len(knowns),):
-            raise FmuError(f"{self.path}: seed has {seed.size} entries, expected {len(knowns)} "
-                           "(one per known)")
-        vu = [self._variable(n, "unknown", real=True).valueReference for n in unknowns]
-        vk = [self._variable(n, "known", real=True).valueReference for n in knowns]
-        try:
-            res = self._fmu.getDirectionalDerivative(vu, vk, list(seed))
-        except Exception as exc:
-            raise FmuError(f"{self.path}: directional derivative failed: "
-                           f"{exc}{self._log_tail()}") from exc
-        return np.array(res, dtype=float)
-
-    def _require(self, fmi2_attr: str, fmi3_attr: str, what: str) -> None:
-        attr = fmi2_attr if self.fmi_version == 2 else fmi3_attr
-        if self._cs_attrs.get(attr, "false") not in ("true", "1"):
-            raise FmuError(f"{self.path}: the FMU does not support {what} ({attr} is not true)")
-
     def _check_open(self) -> None:
         if self._closed:
             raise FmuError(f"{self.path}: the plant is closed")
-
-    def _free_states(self) -> None:
-        for s in self._states.values():
-            try:
-                if self.fmi_version == 2:
-                    self._fmu.freeFMUstate(s.pointer)
-                else:
-                    self._fmu.freeFMUState(s.pointer)
-            except Exception:  # noqa: S110 - best effort while releasing
-                pass
-        self._states.clear()
 
     def close(self) -> None:
         """Terminate and free the FMU instance and delete the extracted files (idempotent)."""
