@@ -55,7 +55,7 @@ def with_fmi_stubs(source: Path, out: Path, fmi_version: int) -> Path:
     header = Path(fmpy.__file__).parent / "c-code" / f"fmi{fmi_version}FunctionTypes.h"
     text = re.sub(r"/\*.*?\*/", "", header.read_text(), flags=re.S)
     code = source.read_text()
-    defined = set(_DEFINED.findall(code))
+    defined = set(_DEFINED.findall(code)) | set(re.findall(r"STUB\((fmi[23]\w+)", code))
     status = f"fmi{fmi_version}Status"
     stubs = ["\n/* generated stubs: unsupported */"]
     for restype, name, params in _TYPEDEF.findall(text):

@@ -177,7 +177,8 @@ def model_description_xml(
     guid: str,
     source_files: tuple[str, ...] = (),
 ) -> str:
-    """Text of ``modelDescription.xml`` for the FMI 2.0 or 3.0 co-simulation FMU.
+    """Text of ``modelDescription.xml`` for the FMI 2.0 (co-simulation and model exchange) or
+    3.0 (co-simulation) FMU.
 
     Parameters
     ----------
@@ -216,6 +217,12 @@ def model_description_xml(
                  "providesDirectionalDerivatives": "true", "hasEventMode": "false"}),
     )
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<fmiModelDescription{head}>"]
+    if fmi_version == 2:  # the FMI 2.0 wrapper also implements model exchange
+        me = _attrs(modelIdentifier=model.name, completedIntegratorStepNotNeeded="true",
+                    canGetAndSetFMUstate="true", canSerializeFMUstate="true",
+                    providesDirectionalDerivative="true",
+                    canNotUseMemoryManagementFunctions="true")
+        lines.append(f"  <ModelExchange{me}/>")
     if fmi_version == 2 and source_files:
         lines.append(f"  <CoSimulation{cs}>")
         lines.append("    <SourceFiles>")

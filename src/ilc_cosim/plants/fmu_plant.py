@@ -114,7 +114,7 @@ class FmuPlant(FmuExtras):
         interface: str = "auto",
         solver: str = "cvode",
         n_substeps: int = 10,
-        rtol: float = 1e-6,
+        rtol: float = 1e-8,
         instance_name: str = "ilc",
         limits: ArchiveLimits | None = None,
     ) -> None:

@@ -68,6 +68,7 @@ _INTEGER = {"Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "I
 _FMI2_FUNC = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean"}
 _ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<idx>\s*\d+\s*(?:,\s*\d+\s*)*)\]$")
 _MAX_ELEMENTS = 1_000_000
+_F32_MAX = float(np.finfo(np.float32).max)
 _OUTPUT_CAUSALITIES = ("output",)
 _WARN_CAUSALITIES = ("local",)
 
@@ -80,10 +81,19 @@ def split_element(name: str) -> tuple[str, tuple[int, ...] | None]:
     return m.group("base"), tuple(int(i) for i in m.group("idx").split(","))
 
 
-def _type_range(type_name: str) -> tuple[float, float]:
+def _type_range(type_name: str) -> tuple[int, int]:
     ctype = _CTYPES[type_name][1] or _CTYPES[type_name][0]
     info = np.iinfo(np.dtype(ctype))
-    return float(info.min), float(info.max)
+    return int(info.min), int(info.max)
+
+
+def _float_range(type_name: str) -> tuple[float, float]:
+    """The type's range as doubles that convert back without overflow (Int64 max is not a
+    double: the largest double below it is used)."""
+    lo, hi = _type_range(type_name)
+    flo, fhi = float(lo), float(hi)
+    return (flo if flo >= lo else float(np.nextafter(flo, 0.0)),
+            fhi if fhi <= hi else float(np.nextafter(fhi, 0.0)))
 
 
 def variable_shape(var: Any, variables: Mapping[str, Any], parameters: Mapping[str, Any],
@@ -259,7 +269,7 @@ class _Group:
         self.integer = type_name in _INTEGER
         self.boolean = type_name == "Boolean"
         if self.integer:
-            self.lo, self.hi = _type_range(type_name)
+            self.lo, self.hi = _float_range(type_name)
         self.work = np.zeros(self.n_values)
         self.finite = np.zeros(self.n_values, dtype=bool)
 
@@ -274,13 +284,12 @@ class _Group:
             return
         stage = self.stage
         if self.type == "Float32":
+            np.abs(stage, out=self.work)
+            np.greater(self.work, _F32_MAX, out=self.finite)  # NaN compares False: passes
+            if self.finite.any() and np.isfinite(stage[self.finite]).any():
+                raise DivergenceError(f"{what}: a value beyond the Float32 range "
+                                      f"({float(np.max(self.work[self.finite])):.6g})")
             np.copyto(self.buf, stage, casting="unsafe")
-            np.isfinite(self.buf, out=self.finite)
-            if not self.finite.all():
-                np.isfinite(stage, out=self.finite)
-                if self.finite.all():
-                    raise DivergenceError(f"{what}: a value beyond the Float32 range "
-                                          f"({float(np.max(np.abs(stage))):.6g})")
             return
         np.isfinite(stage, out=self.finite)
         if not self.finite.all():
@@ -472,7 +481,7 @@ def _convert(v: Any, t: str, where: str) -> float | int | bool:
     if t in _INTEGER:
         lo, hi = _type_range(t)
         if not x.is_integer() or not lo <= x <= hi:
-            raise FmuError(f"{where}: expected an integer in [{lo:.0f}, {hi:.0f}] for type {t}, "
+            raise FmuError(f"{where}: expected an integer in [{lo}, {hi}] for type {t}, "
                            f"got {v!r}")
         return int(x)
     return x

@@ -70,7 +70,7 @@ class ModelExchangeStepper:
     """
 
     def __init__(self, plant: Any, *, solver: str = "cvode", n_substeps: int = 10,
-                 rtol: float = 1e-6) -> None:
+                 rtol: float = 1e-8) -> None:
         if solver not in SOLVERS:
             raise FmuError(f"{plant.path}: solver: expected one of {', '.join(SOLVERS)}, "
                            f"got {solver!r}")
@@ -117,6 +117,7 @@ class ModelExchangeStepper:
             self._px = [a.ctypes.data_as(_DOUBLE_P) for a in (self.x0, self.x, self.tmp)]
             self._pk = [a.ctypes.data_as(_DOUBLE_P) for a in self.k]
             self._pz = self.z.ctypes.data_as(_DOUBLE_P)
+            self._pzp = self.zp.ctypes.data_as(_DOUBLE_P)
             self._cvode = None
         bool_t = ctypes.c_bool if v3 else ctypes.c_int
         self._enter, self._terminate = bool_t(0), bool_t(0)
@@ -150,8 +151,10 @@ class ModelExchangeStepper:
 
     def _read_z(self, out: np.ndarray) -> None:
         if self.nz:
-            self._check(self._get_z(self.plant._comp, out.ctypes.data_as(_DOUBLE_P), self.nz),
-                        "getting the event indicators")
+            st = self._get_z(self.plant._comp, self._pz if out is self.z else self._pzp,
+                             self.nz)
+            if st > 1:
+                self.plant._fail("getting the event indicators", st)
 
     def _update_discrete(self, t: float, *, initial: bool = False) -> None:
         p = self.plant
@@ -204,10 +207,16 @@ class ModelExchangeStepper:
             self._advance_fixed(t0, dt)
 
     def _f(self, t: float, px: Any, pk: Any) -> None:
-        comp = self.plant._comp
-        self._check(self._set_time(comp, t), "setting the time")
-        self._check(self._set_x(comp, px, self.nx), "setting the continuous states")
-        self._check(self._get_dx(comp, pk, self.nx), "getting the derivatives")
+        comp, nx = self.plant._comp, self.nx
+        st = self._set_time(comp, t)
+        if st > 1:
+            self.plant._fail("setting the time", st)
+        st = self._set_x(comp, px, nx)
+        if st > 1:
+            self.plant._fail("setting the continuous states", st)
+        st = self._get_dx(comp, pk, nx)
+        if st > 1:
+            self.plant._fail("getting the derivatives", st)
 
     def _substep(self, t: float, s: float) -> None:
         """One RK4 / Euler step of length ``s`` from ``(t, x0)``; leaves ``x`` set in the FMU."""

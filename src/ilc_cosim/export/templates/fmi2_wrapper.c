@@ -1,4 +1,6 @@
-/* ilc-cosim FMI 2.0 co-simulation wrapper (generic; model data in model_config.h). */
+/* ilc-cosim FMI 2.0 co-simulation and model-exchange wrapper (generic; model data in
+ * model_config.h). Model exchange: the importer integrates der(x) = ode(x, u, p); the
+ * model has no events. */
 #include "fmi2Functions.h"
 #include "ilc_core.h"
 
@@ -30,10 +32,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     IlcComp *c;
     (void)fmuResourceLocation; (void)visible;
     if (functions == NULL || functions->logger == NULL) return NULL;
-    if (fmuType != fmi2CoSimulation) {
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
         functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
-                          "%s supports co-simulation only (fmi2CoSimulation), not model exchange",
-                          ILC_MODEL_NAME);
+                          "%s: unknown fmuType %d", ILC_MODEL_NAME, (int)fmuType);
         return NULL;
     }
     if (fmuGUID == NULL || strcmp(fmuGUID, ILC_GUID) != 0) {
@@ -43,6 +44,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     c = ilc_new(instanceName, functions->componentEnvironment, (void *)functions->logger, loggingOn);
+    if (c != NULL) c->model_exchange = fmuType == fmi2ModelExchange;
     return (fmi2Component)c;
 }
 
@@ -190,7 +192,90 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
     CHECK_COMP(fmi2DoStep);
+    if (COMP->model_exchange) return (fmi2Status)ilc_unsupported(COMP, "fmi2DoStep (model exchange instance)");
     return (fmi2Status)ilc_do_step(COMP, currentCommunicationPoint, communicationStepSize);
+}
+
+/* -- model exchange ------------------------------------------------------------------- */
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    CHECK_COMP(fmi2SetTime);
+    COMP->d.t = time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    CHECK_COMP(fmi2SetContinuousStates);
+    if (nx != ILC_NX) {
+        ilc_log(COMP, ILC_ERROR, "fmi2SetContinuousStates: expected nx = %d, got %u", ILC_NX, (unsigned int)nx);
+        return fmi2Error;
+    }
+    memcpy(COMP->d.x, x, sizeof COMP->d.x);
+    COMP->cache_ok = 0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    CHECK_COMP(fmi2GetContinuousStates);
+    if (nx != ILC_NX) {
+        ilc_log(COMP, ILC_ERROR, "fmi2GetContinuousStates: expected nx = %d, got %u", ILC_NX, (unsigned int)nx);
+        return fmi2Error;
+    }
+    memcpy(x, COMP->d.x, sizeof COMP->d.x);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx) {
+    CHECK_COMP(fmi2GetDerivatives);
+    if (nx != ILC_NX) {
+        ilc_log(COMP, ILC_ERROR, "fmi2GetDerivatives: expected nx = %d, got %u", ILC_NX, (unsigned int)nx);
+        return fmi2Error;
+    }
+    ilc_eval(COMP);
+    memcpy(dx, COMP->dx, sizeof COMP->dx);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+    size_t i;
+    CHECK_COMP(fmi2GetNominalsOfContinuousStates);
+    for (i = 0; i < nx; i++) x_nominal[i] = 1.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t ni) {
+    (void)z;
+    CHECK_COMP(fmi2GetEventIndicators);
+    return ni == 0 ? fmi2OK : fmi2Error;
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    CHECK_COMP(fmi2EnterEventMode);
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    CHECK_COMP(fmi2NewDiscreteStates);
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    CHECK_COMP(fmi2EnterContinuousTimeMode);
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    CHECK_COMP(fmi2CompletedIntegratorStep);
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {

@@ -1,5 +1,6 @@
 /* ilc-cosim FMU core: state, RK4 communication step, variable access, directional
- * derivatives. Shared by the FMI 2.0 and FMI 3.0 co-simulation wrappers.
+ * derivatives. Shared by the FMI 2.0 (co-simulation and model exchange) and FMI 3.0
+ * (co-simulation) wrappers.
  * Model-specific sizes, value references and defaults come from model_config.h,
  * the arithmetic from the CasADi-generated functions it names. */
 #ifndef ILC_CORE_H
@@ -38,6 +39,7 @@ typedef struct IlcComp {
     double dx[ILC_NX];
     int cache_ok;
     int logging_on;
+    int model_exchange; /* instantiated for model exchange (FMI 2): no doStep */
     char *name;
     void *env;
     void *logger;
