@@ -32,7 +32,9 @@ class Verdict:
     ----------
     status : {"converged", "iteration_limit", "diverged", "fmu_error"}
         ``fmu_error``: an FMI call failed (or the isolated FMU crashed or hung) during a
-        trial; separate from ``diverged`` (the learning itself failed).
+        trial; separate from ``diverged`` (the learning itself failed). A failure after the
+        tracked error exceeded ``divergence_factor`` x max |r| (or x the first trial's
+        error) counts as ``diverged``: the FMU only reported the blow-up.
     reason : str
         One line, e.g. ``"max |e| 3.1e+02 rad exceeds 100 x the first trial's"``; for
         ``fmu_error`` the FMU file, the call, the FMI status, the time and the FMU's log.
@@ -179,6 +181,7 @@ class Experiment:
             has_velocity=bool(cfg.plant.velocities), compiled=self.compiled,
         )
         u_ff = np.zeros((len(t), n))
+        ref_scale = float(np.max(np.abs(r[:, :n]), initial=0.0))
         trials: list[TrialResult] = []
         metrics: list[TrialMetrics] = []
         verdict = None
@@ -194,7 +197,7 @@ class Experiment:
                 if bar is not None:
                     bar.set_postfix_str(f"max|e| {m.max_tracked_error:.3e}")
                     bar.update(1)
-                verdict = _judge(metrics, cfg, k)
+                verdict = _judge(metrics, cfg, k, ref_scale)
                 if verdict is not None:
                     break
                 u_ff = runner.next_input(trial)
@@ -219,14 +222,22 @@ def _progress(total: int, name: str, quiet: bool):
     return tqdm(total=total, desc=f"{name:>14}", unit="trial", leave=True)
 
 
-def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int) -> Verdict | None:
+def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int,
+           ref_scale: float = 0.0) -> Verdict | None:
     m = metrics[-1]
+    first = metrics[0].max_tracked_error
+    factor = cfg.stop.divergence_factor
     if m.nonfinite is not None:
         return Verdict("diverged", f"trial {k}: {m.nonfinite}", k)
     if m.failure is not None:
+        # an FMU that fails after the error has blown up (e.g. it refuses a non-finite
+        # state) reports the divergence, not a fault of its own
+        scale = max(ref_scale, first if k > 1 else 0.0, np.finfo(float).tiny)
+        if m.max_tracked_error > factor * scale:
+            return Verdict("diverged", f"trial {k}: max |e| {m.max_tracked_error:.3e} exceeded "
+                           f"{factor:g} x {scale:.3e} (max |r|, or the first trial's max |e|) "
+                           f"before the FMU failed: {m.failure}", k)
         return Verdict("fmu_error", f"trial {k}: {m.failure}", k)
-    first = metrics[0].max_tracked_error
-    factor = cfg.stop.divergence_factor
     if k > 1 and m.max_tracked_error > factor * max(first, np.finfo(float).tiny):
         return Verdict(
             "diverged",

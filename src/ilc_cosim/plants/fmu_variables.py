@@ -378,10 +378,10 @@ class SignalBus:
     def write(self, comp: Any, u: np.ndarray, fail: Any) -> None:
         """Scale, convert and set the input signals ``u``; ``fail(what, status)`` raises."""
         if self.unit_scale:
-            np.put(self.stage, self.index, u, mode="clip")
+            self.stage.put(self.index, u, mode="clip")
         else:
             np.multiply(u, self.scale, out=self._scaled)
-            np.put(self.stage, self.index, self._scaled, mode="clip")
+            self.stage.put(self.index, self._scaled, mode="clip")
         for g in self.groups:
             g.to_fmu("setting the inputs")
             status = g.call(comp)
@@ -395,7 +395,7 @@ class SignalBus:
             if status > 1:
                 fail(f"reading the {g.type} outputs", status)
             g.from_fmu()
-        np.take(self.stage, self.index, out=self._scaled, mode="clip")
+        self.stage.take(self.index, out=self._scaled, mode="clip")
         if not self.unit_scale:
             np.multiply(self._scaled, self.scale, out=self._scaled)
         np.copyto(out, self._scaled)
