@@ -30,13 +30,8 @@ from ilc_cosim.plants.fmu_handles import (
     read_fmu_description,
     status_name,
 )
-from ilc_cosim.plants.fmu_variables import (
-    ParameterValue,
-    SignalBus,
-    resolve_parameter,
-    resolve_signals,
-    set_parameter,
-)
+from ilc_cosim.plants.fmu_parameters import ParameterValue, resolve_parameter, set_parameter
+from ilc_cosim.plants.fmu_variables import SignalBus, resolve_signals
 
 __all__ = ["FmuPlant", "FmuState", "NativeInterface"]  # the last two re-exported
 
