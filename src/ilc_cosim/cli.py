@@ -25,7 +25,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from ilc_cosim.master.experiment import run_experiment
     from ilc_cosim.results.run_store import load_run, save_run
 
-    cfg = _experiment(args.experiment)
+    cfg = _with_analysis_options(_experiment(args.experiment), args)
     if args.iterations is not None:
         import dataclasses
 
@@ -45,7 +45,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     save_run(result, out, overwrite=args.overwrite)
     print(f"run written to {out}")
-    if not args.no_analysis and cfg.plant.fmu is None:
+    if not args.no_analysis:
         _analyze_into(cfg, out, result)
     for lr in result.laws:
         m = lr.metrics[-1]
@@ -62,7 +62,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"report written to {path}")
     failed = [lr for lr in result.laws if lr.verdict.status == "fmu_error"]
     if failed:
-        print(f"error: law {failed[0].law.name!r}: the FMU failed: {failed[0].verdict.reason}",
+        print(f"error: law {failed[0].law.name!r}: FMU failure: {failed[0].verdict.reason}",
               file=sys.stderr)
         return EXIT_FMU
     if not result.ok:
@@ -88,6 +88,37 @@ def _experiment(path: str | None):
     from ilc_cosim.config import resolve_experiment
 
     return resolve_experiment(path)
+
+
+def _with_analysis_options(cfg, args: argparse.Namespace):
+    """``cfg`` with the ``[analysis]`` settings given on the command line."""
+    import dataclasses
+
+    from ilc_cosim.config import AnalysisConfig
+
+    given = {k: getattr(args, k) for k in ("horizon", "method", "eps", "seed")
+             if getattr(args, k, None) is not None}
+    if getattr(args, "operating_point", None) is not None:
+        given["operating_point"] = tuple(args.operating_point)
+    if getattr(args, "no_check", False):
+        given["check"] = False
+    if not given:
+        return cfg
+    analysis: AnalysisConfig = dataclasses.replace(cfg.analysis, **given)
+    return dataclasses.replace(cfg, analysis=analysis)
+
+
+def _analysis_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("identification of a third-party FMU (overrides [analysis])")
+    g.add_argument("--horizon", type=int, help="steps identified (default 300)")
+    g.add_argument("--method", choices=("auto", "batched", "state", "pulse"),
+                   help="identification method (default auto)")
+    g.add_argument("--operating-point", type=float, nargs="+", metavar="U",
+                   help="constant input to identify about, one value per input")
+    g.add_argument("--eps", type=float, help="pulse amplitude")
+    g.add_argument("--seed", type=int, help="seed of the random check input")
+    g.add_argument("--no-check", action="store_true",
+                   help="skip the error estimate against a random input")
 
 
 def _analyze_into(cfg, out: Path, result=None) -> list:
@@ -125,7 +156,7 @@ def _predictions(cfg, result) -> dict | None:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    cfg = _experiment(args.experiment)
+    cfg = _with_analysis_options(_experiment(args.experiment), args)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
     out.mkdir(parents=True, exist_ok=True)
     reports = _analyze_into(cfg, out)
@@ -294,13 +325,14 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--report-dir", help="report directory (default: reports/<name>)")
     run.add_argument("--no-report", action="store_true", help="skip report generation")
     run.add_argument("--no-analysis", action="store_true",
-                     help="skip the convergence analysis (built-in models only)")
+                     help="skip the convergence analysis (for an FMU: its identification)")
     run.add_argument("--iterations", type=int, help="override the number of iterations")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--claim", action="store_true",
                      help="also judge the paper's claim (fixed vs self-learning law, three "
                           "protocols; about a minute) into claim.json and the report")
+    _analysis_options(run)
     run.set_defaults(func=_cmd_run)
 
     claim = add_parser("claim", help="judge the paper's claim: is self-learning PD-ILC "
@@ -319,6 +351,7 @@ def _parser() -> argparse.ArgumentParser:
     analyze.add_argument("--out", help="run directory for analysis.json (default: runs/<name>)")
     analyze.add_argument("--strict", action="store_true",
                          help="exit 1 unless every law is guaranteed to converge")
+    _analysis_options(analyze)
     analyze.set_defaults(func=_cmd_analyze)
 
     design = add_parser(

@@ -21,6 +21,8 @@ __all__ = [
     "IlcWarning",
     "ConvergenceWarning",
     "InitialConditionWarning",
+    "FmuWarning",
+    "IdentificationWarning",
 ]
 
 
@@ -94,3 +96,9 @@ class InitialConditionWarning(IlcWarning):
 
 class ImplausibleInputWarning(IlcWarning):
     """The learned input grew to a size no real actuator of the plant would deliver."""
+class FmuWarning(IlcWarning):
+    """An FMU mapping is accepted but questionable (e.g. an output that is a local)."""
+
+
+class IdentificationWarning(IlcWarning):
+    """An identified plant is (near) zero or its error estimate is large."""

@@ -32,10 +32,15 @@ class Verdict:
     Attributes
     ----------
     status : {"converged", "iteration_limit", "diverged", "fmu_error", "interrupted"}
-        ``"fmu_error"``: the FMU failed (an FMI error, a crash, a hang, ``exit()``);
+        ``"fmu_error"``: the FMU failed (an FMI error, a crash, a hang, ``exit()``) during a
+        trial; separate from ``diverged`` (the learning itself failed). A failure after the
+        tracked error exceeded ``divergence_factor`` x max |r| (or x the first trial's
+        error), or the project's own FMU refusing a non-finite state, counts as
+        ``diverged``: the FMU only reported the blow-up.
         ``"interrupted"``: the user stopped the run (Ctrl-C) after ``iterations`` trials.
     reason : str
-        One line, e.g. ``"max |e| 3.1e+02 rad exceeds 100 x the first trial's"``.
+        One line, e.g. ``"max |e| 3.1e+02 rad exceeds 100 x the first trial's"``; for
+        ``fmu_error`` the FMU file, the call, the FMI status, the time and the FMU's log.
     iterations : int
         Trials run.
     """
@@ -101,7 +106,7 @@ class ExperimentResult:
 
     @property
     def ok(self) -> bool:
-        """True when no law diverged."""
+        """True when no law diverged and no FMU failed."""
         return all(lr.verdict.ok for lr in self.laws)
 
 
@@ -198,6 +203,7 @@ class Experiment:
             input_limits=limits,
         )
         u_ff = np.zeros((len(t), n))
+        ref_scale = float(np.max(np.abs(r[:, :n]), initial=0.0))
         trials: list[TrialResult] = []
         metrics: list[TrialMetrics] = []
         verdict = None
@@ -215,7 +221,7 @@ class Experiment:
                 if bar is not None:
                     bar.set_postfix_str(f"max|e| {m.max_tracked_error:.3e}")
                     bar.update(1)
-                verdict = _judge(metrics, cfg, k)
+                verdict = _judge(metrics, cfg, k, ref_scale)
                 if verdict is not None:
                     break
                 u_next = runner.next_input(trial)
@@ -277,17 +283,24 @@ def _progress(total: int, name: str, quiet: bool):
     return tqdm(total=total, desc=f"{name:>14}", unit="trial", leave=True)
 
 
-def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int) -> Verdict | None:
+def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int,
+           ref_scale: float = 0.0) -> Verdict | None:
     m = metrics[-1]
+    first = metrics[0].max_tracked_error
+    factor = cfg.stop.divergence_factor
     if m.nonfinite is not None:
         return Verdict("diverged", f"trial {k}: {m.nonfinite}", k)
     if m.failure is not None:
-        # the project's FMUs refuse a step whose state "became non-finite": the law
-        # diverged; any other failure is the FMU's
-        status = "diverged" if _NONFINITE_STATE in m.failure else "fmu_error"
-        return Verdict(status, f"trial {k}: {m.failure}", k)
-    first = metrics[0].max_tracked_error
-    factor = cfg.stop.divergence_factor
+        # an FMU that fails after the error has blown up reports the divergence, not a
+        # fault of its own; so does the project's FMU refusing a non-finite state
+        scale = max(ref_scale, first if k > 1 else 0.0, np.finfo(float).tiny)
+        if m.max_tracked_error > factor * scale:
+            return Verdict("diverged", f"trial {k}: max |e| {m.max_tracked_error:.3e} exceeded "
+                           f"{factor:g} x {scale:.3e} (max |r|, or the first trial's max |e|) "
+                           f"before the FMU failed: {m.failure}", k)
+        if _NONFINITE_STATE in m.failure:
+            return Verdict("diverged", f"trial {k}: {m.failure}", k)
+        return Verdict("fmu_error", f"trial {k}: {m.failure}", k)
     if k > 1 and m.max_tracked_error > factor * max(first, np.finfo(float).tiny):
         return Verdict(
             "diverged",

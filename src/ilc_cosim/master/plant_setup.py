@@ -72,7 +72,9 @@ def check_parameters(cfg: PlantConfig, model: object = None) -> None:
         Naming the parameter, the range expected and the value.
     """
     if cfg.fmu is not None:
-        bad = {k: v for k, v in cfg.parameters.items() if not np.isfinite(v)}
+        # values may be lists (FMI 3 array parameters, set whole)
+        bad = {k: v for k, v in cfg.parameters.items()
+               if not np.all(np.isfinite(np.asarray(v, dtype=float)))}
         if bad:
             name, value = next(iter(bad.items()))
             raise ConfigError(f"plant.parameters.{name}: expected a finite number, got {value}")
@@ -122,7 +124,9 @@ def open_plant(
         else:
             path = cfg.fmu
         kwargs = dict(inputs=cfg.inputs, outputs=cfg.output_order, velocity_of=velocity_of,
-                      parameters=cfg.parameters, start_values=start)
+                      parameters=cfg.parameters, start_values=start, scales=cfg.scales,
+                      interface=cfg.interface, solver=cfg.solver, rtol=cfg.rtol,
+                      n_substeps=cfg.n_substeps)
         if cfg.isolated:
             from ilc_cosim.master.isolated import IsolatedFmuPlant
 
@@ -134,7 +138,12 @@ def open_plant(
             "kind": "fmu", "model": plant.model_name, "fmu": str(path),
             "fmi_version": plant.fmi_version, "sha256": plant.checksum,
             "n_substeps": cfg.n_substeps if cfg.fmu is None else None,
+            "interface": getattr(plant, "interface", "co_simulation"),
         }
+        if info["interface"] == "model_exchange":
+            info.update(solver=cfg.solver, n_substeps=cfg.n_substeps, rtol=cfg.rtol)
+        if cfg.scales:
+            info["scales"] = dict(cfg.scales)
         if cfg.isolated:
             info.update(isolated=True, timeout=cfg.timeout, memory_limit_mb=cfg.memory_limit_mb)
     try:

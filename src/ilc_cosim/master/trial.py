@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ilc_cosim.exceptions import BuildError, FmuError, IlcWarning
+from ilc_cosim.exceptions import BuildError, DivergenceError, FmuError, IlcWarning
 from ilc_cosim.learning.law import LearningLaw
 from ilc_cosim.master.compiled import RowEvaluator
 from ilc_cosim.plants.protocol import Plant
@@ -156,7 +156,8 @@ class TrialRunner:
             return
         b = self._buffers
         step_fn = law.step_function(n, None if self._limits is None else self._limits[:2])
-        if compiled and native and hasattr(plant, "native_interface"):
+        if (compiled and native and hasattr(plant, "native_interface")
+                and getattr(plant, "supports_native", True)):
             from ilc_cosim.master.native_loop import CompiledTrialLoop
 
             try:
@@ -271,6 +272,8 @@ class TrialRunner:
                     plant.step(u[k], dt)
         except FmuError as exc:  # an FMU failure ends the trial, not the run
             return str(exc)
+        except DivergenceError:  # a non-finite input the plant refused: metrics flag it
+            return None
         finally:
             self._check_clipped()
         return None
