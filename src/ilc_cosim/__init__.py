@@ -62,6 +62,9 @@ _PUBLIC = {
     "save_run": "ilc_cosim.results",
     "load_run": "ilc_cosim.results",
     "RunData": "ilc_cosim.results",
+    "RunStore": "ilc_cosim.results",
+    "record_run": "ilc_cosim.results",
+    "resume_run": "ilc_cosim.results",
     # analysis, sweeps, reports
     "analyze_experiment": "ilc_cosim.analysis",
     "ConvergenceReport": "ilc_cosim.analysis",

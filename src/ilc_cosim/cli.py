@@ -11,24 +11,38 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ilc_cosim.exceptions import IlcError
+from ilc_cosim.exceptions import ConfigError, IlcError
 
 __all__ = ["main"]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from ilc_cosim.master.experiment import run_experiment
-    from ilc_cosim.results.run_store import check_run_target, load_run, save_run
+    from ilc_cosim.results.run_store import RunStore
 
-    cfg = _experiment(args.experiment)
-    if args.iterations is not None:
-        import dataclasses
+    if args.resume:
+        if args.experiment or args.out or args.overwrite or args.store:
+            raise ConfigError("--resume RUN_DIR continues that run: give no experiment, "
+                              "--out, --overwrite or --store with it")
+        out = Path(args.resume)
+        store = RunStore(out, resume=True)
+        cfg = store.experiment()
+    else:
+        cfg = _experiment(args.experiment)
+        out = Path(args.out) if args.out else Path("runs") / cfg.name
+        store = None
+    if args.iterations is not None or args.store:
+        from ilc_cosim.config import experiment_to_dict, parse_experiment
 
-        cfg = dataclasses.replace(cfg, iterations=args.iterations)
-    out = Path(args.out) if args.out else Path("runs") / cfg.name
-    check_run_target(out.resolve(), overwrite=args.overwrite)  # refuse before running
-    result = run_experiment(cfg, quiet=args.quiet)
-    save_run(result, out, overwrite=args.overwrite)
+        data = experiment_to_dict(cfg)
+        data["iterations"] = args.iterations if args.iterations is not None else cfg.iterations
+        if args.store:
+            data["output"] = {"store": args.store}
+        cfg = parse_experiment(data, cfg.source)
+    with store or RunStore(out, overwrite=args.overwrite) as sink:  # refuses before running
+        progress = sink.progress(cfg) if args.resume else None
+        from ilc_cosim.master.experiment import run_experiment
+
+        result = run_experiment(cfg, quiet=args.quiet, sink=sink, resume=progress)
     print(f"run written to {out}")
     if not args.no_analysis and cfg.plant.fmu is None:
         _analyze_into(cfg, out)
@@ -39,6 +53,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
               f"final max|e|: {errs}")
     if not args.no_report:
         from ilc_cosim.report import write_report
+        from ilc_cosim.results.run_data import load_run
 
         report_dir = Path(args.report_dir) if args.report_dir else Path("reports") / cfg.name
         written = write_report(load_run(out), report_dir, formats=("html", "pdf"))
@@ -156,6 +171,54 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if result.missing or result.count("failed") else 0
 
 
+def _cmd_show(args: argparse.Namespace) -> int:
+    """``ilc-cosim show RUN_DIR``: what ran, verdicts, final errors, warnings."""
+    from ilc_cosim.results.inspect import format_summary, summarize_run
+
+    print(format_summary(summarize_run(args.run_dir)))
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    """``ilc-cosim compare RUN_A RUN_B [--out DIR]``: final errors side by side; with
+    ``--out`` also the error curves of both (comparison.png) and the table (CSV)."""
+    from ilc_cosim.results.inspect import compare_runs, format_comparison
+
+    comparison = compare_runs(args.run_a, args.run_b)
+    print(format_comparison(comparison))
+    if args.out:
+        from ilc_cosim.atomic import atomic_write_text
+        from ilc_cosim.report.inspect_figures import comparison_figure
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        rows = ["law_a,law_b,signal,unit,a_final_max_abs_error,b_final_max_abs_error,better"]
+        rows += [f"{r.law_a},{r.law_b},{r.signal},{r.unit},{r.a!r},{r.b!r},{r.better}"
+                 for r in comparison.rows]
+        atomic_write_text(out / "comparison.csv", "\n".join(rows) + "\n")
+        png = comparison_figure(comparison, args.run_a, args.run_b, out / "comparison.png")
+        print(f"comparison written to {out / 'comparison.csv'} and {png}")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    """``ilc-cosim plot RUN_DIR --iteration K --signal q1 [--out FILE]``."""
+    from ilc_cosim.report.inspect_figures import signal_figure
+    from ilc_cosim.results.run_data import load_run
+
+    run = load_run(args.run_dir)
+    out = Path(args.out) if args.out else Path(
+        f"{run.info['name']}_{args.field + '_' if args.field else ''}{args.signal}"
+        f"_it{args.iteration}.png")
+    try:
+        path = signal_figure(run, args.iteration, args.signal, out,
+                             laws=args.law or None, field=args.field)
+    except KeyError as exc:
+        raise ConfigError(str(exc).strip("\"'")) from None
+    print(f"figure written to {path}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ilc-cosim", description="Iterative learning control by co-simulation."
@@ -169,8 +232,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-report", action="store_true", help="skip report generation")
     run.add_argument("--no-analysis", action="store_true",
                      help="skip the convergence analysis (built-in models only)")
-    run.add_argument("--iterations", type=int, help="override the number of iterations")
+    run.add_argument("--iterations", type=int,
+                     help="override the number of iterations (with --resume: the new total)")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run")
+    run.add_argument("--resume", metavar="RUN_DIR",
+                     help="continue an interrupted or finished run from its last complete trial")
+    run.add_argument("--store", help='which trials keep full signals: "all", "every:N", '
+                     '"milestones" (overrides [output] store)')
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_cmd_run)
 
@@ -208,6 +276,26 @@ def _parser() -> argparse.ArgumentParser:
     baseline.add_argument("--atol", type=float, help="absolute tolerance, signal units")
     baseline.add_argument("--plot", help="check only: write baseline-vs-current PNG here")
     baseline.set_defaults(func=_cmd_baseline)
+
+    show = sub.add_parser("show", help="what a run directory holds: verdicts, errors, warnings")
+    show.add_argument("run_dir")
+    show.set_defaults(func=_cmd_show)
+
+    compare = sub.add_parser("compare", help="compare the final errors of two runs")
+    compare.add_argument("run_a")
+    compare.add_argument("run_b")
+    compare.add_argument("--out", help="write comparison.png and comparison.csv here")
+    compare.set_defaults(func=_cmd_compare)
+
+    plot = sub.add_parser("plot", help="plot one signal of one trial of a run")
+    plot.add_argument("run_dir")
+    plot.add_argument("--iteration", type=int, required=True, help="trial number (1-based)")
+    plot.add_argument("--signal", required=True, help="output or input name, e.g. q1, tau1")
+    plot.add_argument("--field", choices=("y", "u", "u_ff", "e", "de", "kp", "kd"),
+                      help="recorded array (default: y for an output, u for an input)")
+    plot.add_argument("--law", action="append", help="only this law (repeatable)")
+    plot.add_argument("--out", help="PNG file (default: <name>_<signal>_it<K>.png)")
+    plot.set_defaults(func=_cmd_plot)
 
     sweep = sub.add_parser("sweep", help="run a parameter sweep / Monte Carlo study")
     sweep.add_argument("sweep", help="sweep TOML file")

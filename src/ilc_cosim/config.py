@@ -23,12 +23,14 @@ __all__ = [
     "PlantConfig",
     "TrialConfig",
     "StopConfig",
+    "OutputConfig",
     "ExperimentConfig",
     "load_experiment",
     "read_toml",
     "check_keys",
     "parse_experiment",
     "paper_experiment",
+    "experiment_to_dict",
     "PAPER_TOML",
 ]
 
@@ -205,9 +207,50 @@ class StopConfig:
             )
 
 
+#: Iterations whose full signals ``store = "milestones"`` keeps (besides the last).
+MILESTONES = (1, 5, 10, 30)
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """What the run store keeps (``[output]`` in the experiment file).
+
+    Metrics of every trial are always kept; ``store`` says for which trials the full
+    signals (``y, u, u_ff, e, de, kp, kd``) are kept too.
+
+    Parameters
+    ----------
+    store : str
+        ``"all"`` (every trial, the default), ``"every:N"`` (trial 1, every N-th trial
+        and the last) or ``"milestones"`` (trials 1, 5, 10, 30 and the last).
+    """
+
+    store: str = "all"
+
+    def __post_init__(self) -> None:
+        s = self.store
+        ok = isinstance(s, str) and (s in ("all", "milestones") or (
+            s.startswith("every:") and s[6:].isdigit() and int(s[6:]) >= 1))
+        if not ok:
+            raise ConfigError(
+                f'output.store: expected "all", "milestones" or "every:N" (N an integer '
+                f">= 1), got {s!r}"
+            )
+
+    def keeps(self, iteration: int, last: bool) -> bool:
+        """Whether the full signals of trial ``iteration`` (1-based) are kept; ``last``:
+        it is the last trial of its law."""
+        if self.store == "all" or last or iteration == 1:
+            return True
+        if self.store == "milestones":
+            return iteration in MILESTONES
+        return iteration % int(self.store[6:]) == 0
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
-    """A whole ILC experiment: plant, trial, reference, laws, iterations, stop rules."""
+    """A whole ILC experiment: plant, trial, reference, laws, iterations, stop rules,
+    output (what the run store keeps)."""
 
     name: str
     plant: PlantConfig
@@ -218,6 +261,7 @@ class ExperimentConfig:
     stop: StopConfig = field(default_factory=StopConfig)
     description: str = ""
     source: str = "<python>"
+    output: OutputConfig = field(default_factory=OutputConfig)
 
     def __post_init__(self) -> None:
         if not self.name or not all(c.isalnum() or c in "-_" for c in self.name):
@@ -362,7 +406,8 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
     ConfigError
         For unknown keys, wrong types or inconsistent values, naming ``source`` and key.
     """
-    top = {"name", "description", "iterations", "plant", "trial", "reference", "laws", "stop"}
+    top = {"name", "description", "iterations", "plant", "trial", "reference", "laws", "stop",
+           "output"}
     check_keys(data, top, source)
     p = data.get("plant", {})
     w = f"{source}: plant"
@@ -406,6 +451,9 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
             tolerance=_value(s, "tolerance", float, f"{source}: stop", None),
             divergence_factor=_value(s, "divergence_factor", float, f"{source}: stop", 100.0),
         )
+        o = data.get("output", {})
+        check_keys(o, {"store"}, f"{source}: output")
+        output = OutputConfig(store=_value(o, "store", str, f"{source}: output", "all"))
     except ConfigError as exc:
         msg = str(exc)
         raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
@@ -439,6 +487,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
         iterations=_value(data, "iterations", int, source, 30),
         stop=stop,
         source=source,
+        output=output,
     )
 
 
@@ -484,3 +533,45 @@ def paper_toml_text() -> str:
 def paper_experiment() -> ExperimentConfig:
     """The paper's experiment (two laws, 30 iterations, through the 3R FMU)."""
     return parse_experiment(tomllib.loads(paper_toml_text()), f"ilc_cosim/data/{PAPER_TOML}")
+
+
+def experiment_to_dict(cfg: ExperimentConfig) -> dict[str, Any]:
+    """The TOML-shaped document of ``cfg``: ``parse_experiment(experiment_to_dict(cfg))``
+    rebuilds an equal configuration (floats survive JSON exactly), so a run directory
+    can hold the experiment it ran (``run.json``, key ``experiment``) and be resumed."""
+    p = cfg.plant
+    plant: dict[str, Any] = {
+        "backend": p.backend, "fmi_version": p.fmi_version, "n_substeps": p.n_substeps,
+        "inputs": list(p.inputs), "outputs": list(p.outputs),
+        "velocities": list(p.velocities), "monitor": list(p.monitor),
+        "parameters": dict(p.parameters), "start": dict(p.start),
+        "align_start": p.align_start, "start_variables": list(p.start_variables),
+        "isolated": p.isolated, "timeout": p.timeout,
+    }
+    plant.update({"model": p.model} if p.model is not None
+                 else {"fmu": str(Path(p.fmu).resolve())})
+    reference: dict[str, Any] = {"constants": dict(cfg.reference.constants)}
+    if cfg.reference.csv_path is not None:
+        reference["csv"] = str(Path(cfg.reference.csv_path).resolve())
+    else:
+        reference["signals"] = dict(cfg.reference.expressions)
+    laws = []
+    for law in cfg.laws:
+        kind = next(k for k, (cls, _) in _LAW_GAINS.items() if isinstance(law.gains, cls))
+        table: dict[str, Any] = {"name": law.name, "type": kind, "mode": law.mode,
+                                 "lead": law.lead, "forgetting": law.forgetting}
+        table.update({k: list(getattr(law.gains, k)) for k in _LAW_GAINS[kind][1]})
+        if law.q_filter is not None:
+            table["q_filter"] = {"cutoff": law.q_filter.cutoff, "order": law.q_filter.order}
+        if law.input_limit is not None:
+            table["input_limit"] = list(law.input_limit)
+        laws.append(table)
+    stop: dict[str, Any] = {"divergence_factor": cfg.stop.divergence_factor}
+    if cfg.stop.tolerance is not None:
+        stop["tolerance"] = cfg.stop.tolerance
+    return {
+        "name": cfg.name, "description": cfg.description, "iterations": cfg.iterations,
+        "plant": plant, "trial": {"duration": cfg.trial.duration, "step": cfg.trial.step},
+        "reference": reference, "laws": laws, "stop": stop,
+        "output": {"store": cfg.output.store},
+    }

@@ -35,7 +35,7 @@ def test_scalar_p_type_radius_and_contraction(g: float, gamma: float) -> None:
     law = LearningLaw("p", FixedGains(kp=gamma, kd=0.0), mode="previous", lead=1)
     cfg = linear_config(law, duration=n * 0.01, step=0.01, iterations=10, velocities=False)
     plant = LinearPlant([[0.0]], [[g]], [[1.0]], outputs=("q",))
-    trials = run_experiment(cfg, quiet=True, plant=plant).laws[0].trials
+    trials = run_experiment(cfg, quiet=True, keep_trials=True, plant=plant).laws[0].trials
     e = np.array([np.linalg.norm(tr.e[1:, 0]) for tr in trials])
     np.testing.assert_allclose(e[1:] / e[:-1], predicted, rtol=1e-9)
     assert np.all(np.diff(e) < 0) == (predicted < 1)
@@ -66,7 +66,8 @@ def test_operator_propagates_the_masters_input_updates(mode: str, lead: int) -> 
     a, b, c = double_integrator(m, dt)
     law = LearningLaw("pd", FixedGains(kp=20.0, kd=6.0), mode=mode, lead=lead)
     cfg = linear_config(law, duration=1.0, step=dt, iterations=5, expression="1 - cos(3*t)")
-    trials = run_experiment(cfg, quiet=True, plant=LinearPlant(a, b, c)).laws[0].trials
+    trials = run_experiment(cfg, quiet=True, keep_trials=True,
+                            plant=LinearPlant(a, b, c)).laws[0].trials
     n = len(trials[0].u) - 1
     op = IlcOperator(lti_trajectory(a, b, c, n, dt), gain_matrices([20.0], [6.0], n + 1),
                      current=law.acts_in_trial, previous=law.learns_between_trials, lead=lead)

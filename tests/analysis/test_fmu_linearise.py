@@ -227,7 +227,7 @@ def test_report_predicts_the_masters_contraction_on_mass_spring(
         assert report.spectral_radius == pytest.approx(abs(1 - 5.0 * cb), rel=1e-8)
     else:
         assert report.spectral_radius == pytest.approx(1.0, abs=1e-12)
-    trials = run_experiment(cfg, quiet=True).laws[0].trials
+    trials = run_experiment(cfg, quiet=True, keep_trials=True).laws[0].trials
     du = np.diff(np.array([tr.u[:n, 0] for tr in trials]), axis=0)
     ratios = np.linalg.norm(du[1:], axis=1) / np.linalg.norm(du[:-1], axis=1)
     # the identified T propagates the master's input changes: u_{j+1}-u_j = T (u_j-u_{j-1})

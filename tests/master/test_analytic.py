@@ -31,7 +31,8 @@ def scalar_config(gamma: float, mode: str = "previous", lead: int = 1) -> Experi
 
 @pytest.mark.parametrize(("g", "gamma"), [(2.0, 0.3), (0.5, 1.0), (1.5, 1.2), (1.0, 1.9)])
 def test_p_type_contracts_by_one_minus_gamma_g(g: float, gamma: float) -> None:
-    result = run_experiment(scalar_config(gamma), quiet=True, plant=ScalarDelayPlant(g))
+    result = run_experiment(scalar_config(gamma), quiet=True, keep_trials=True,
+                            plant=ScalarDelayPlant(g))
     lr = result.laws[0]
     errors = np.array([tr.e[1:, 0] for tr in lr.trials])  # e(t0) = 0 is unaffected
     ratios = errors[1:] / errors[:-1]
@@ -44,7 +45,8 @@ def test_p_type_contracts_by_one_minus_gamma_g(g: float, gamma: float) -> None:
 def test_p_type_without_lead_does_not_learn_the_delayed_sample() -> None:
     """Without the lead, u(t) is corrected by e(t), which u(t) cannot affect: e(t+1)
     still depends on the same update, and the first sample's error is never corrected."""
-    result = run_experiment(scalar_config(0.5, lead=0), quiet=True, plant=ScalarDelayPlant(1.0))
+    result = run_experiment(scalar_config(0.5, lead=0), quiet=True, keep_trials=True,
+                            plant=ScalarDelayPlant(1.0))
     errors = np.array([tr.e[:, 0] for tr in result.laws[0].trials])
     # e(t_0) stays at r(0) = 0 and e(t_1) = r(t_1) - u(t_0): u(t_0) learns from e(t_0) = 0
     np.testing.assert_allclose(errors[:, 1], errors[0, 1], rtol=1e-12)
@@ -54,7 +56,8 @@ def test_divergent_gain_is_reported_as_divergence() -> None:
     cfg = scalar_config(2.5)  # |1 - 2.5 * 1| = 1.5 > 1
     cfg = ExperimentConfig(**{**cfg.__dict__, "stop": StopConfig(divergence_factor=10.0),
                               "iterations": 30})
-    result = run_experiment(cfg, quiet=True, plant=ScalarDelayPlant(1.0))
+    result = run_experiment(cfg, quiet=True, keep_trials=True,
+                            plant=ScalarDelayPlant(1.0))
     verdict = result.laws[0].verdict
     assert verdict.status == "diverged"
     assert "exceeds 10 x" in verdict.reason

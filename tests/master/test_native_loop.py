@@ -18,8 +18,8 @@ from ilc_cosim.master.experiment import run_experiment
 def both_paths(cfg):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InitialConditionWarning)
-        native = run_experiment(cfg, quiet=True, compiled=True)
-        python = run_experiment(cfg, quiet=True, compiled=False)
+        native = run_experiment(cfg, quiet=True, compiled=True, keep_trials=True)
+        python = run_experiment(cfg, quiet=True, compiled=False, keep_trials=True)
     return native, python
 
 
@@ -74,7 +74,7 @@ def test_without_a_compiler_the_python_loop_runs_with_a_notice(monkeypatch, caps
                               trial=dataclasses.replace(cfg.trial, duration=0.5))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InitialConditionWarning)
-        reference = run_experiment(cfg, quiet=True, compiled=True)
+        reference = run_experiment(cfg, quiet=True, compiled=True, keep_trials=True)
 
     def no_compiler(*args, **kwargs):
         raise BuildError("no C compiler found (tried $CC, cc, gcc)")
@@ -82,7 +82,7 @@ def test_without_a_compiler_the_python_loop_runs_with_a_notice(monkeypatch, caps
     monkeypatch.setattr(compiled, "find_compiler", no_compiler)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        fallback = run_experiment(cfg, quiet=True, compiled=True)
+        fallback = run_experiment(cfg, quiet=True, compiled=True, keep_trials=True)
     err = capsys.readouterr().err
     assert "notice: trial loop not compiled, using the Python loop" in err
     assert any(issubclass(w.category, IlcWarning) and "CasADi interpreter" in str(w.message)

@@ -33,13 +33,13 @@ def short_paper(backend: str, iterations: int = 3, duration: float = 2.0, **plan
 def fmu_result():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InitialConditionWarning)
-        return run_experiment(short_paper("fmu"), quiet=True)
+        return run_experiment(short_paper("fmu"), quiet=True, keep_trials=True)
 
 
 def test_fmu_and_casadi_plants_give_the_same_metrics(fmu_result) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InitialConditionWarning)
-        ref = run_experiment(short_paper("casadi"), quiet=True)
+        ref = run_experiment(short_paper("casadi"), quiet=True, keep_trials=True)
     for a, b in zip(fmu_result.laws, ref.laws, strict=True):
         for ma, mb in zip(a.metrics, b.metrics, strict=True):
             for sig in ma.max_abs_error:
@@ -65,7 +65,8 @@ def test_learning_reduces_the_error_and_warns_about_the_initial_state(fmu_result
 def test_align_start_removes_the_initial_error() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", InitialConditionWarning)
-        result = run_experiment(short_paper("casadi", iterations=2, align_start=True), quiet=True)
+        result = run_experiment(short_paper("casadi", iterations=2, align_start=True), quiet=True,
+                                keep_trials=True)
     for lr in result.laws:
         np.testing.assert_allclose(lr.trials[0].e[0], 0.0, atol=1e-15)
         np.testing.assert_allclose(lr.trials[0].de[0], 0.0, atol=1e-15)
@@ -85,8 +86,9 @@ def test_run_directory_holds_every_file(fmu_result, tmp_path: Path) -> None:
     assert info["versions"]["casadi"]
     assert info["config"]["trial"] == {"duration": 2.0, "step": 0.001}
     run = load_run(out)
-    sig = run.signals()
-    assert sig["pd__y"].shape == (3, 2001, 8)
+    assert run.kept_iterations("pd") == [1, 2, 3]
+    assert run.trial("pd", 3).y.shape == (2001, 8)
+    np.testing.assert_array_equal(run.trial("pd", 3).y, fmu_result.law("pd").trials[2].y)
     m = fmu_result.law("pd").metrics[-1]
     assert run.curve("pd", "q2")[-1] == m.max_abs_error["q2"]
     with pytest.raises(Exception, match="already holds a run"):

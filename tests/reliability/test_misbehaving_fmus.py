@@ -18,7 +18,8 @@ from ilc_cosim.results.run_store import load_run, save_run
 
 
 def _run(fmu: Path, mode: str, **kw):
-    return run_experiment(parse_experiment(misbehave_experiment(fmu, mode, **kw)), quiet=True)
+    return run_experiment(parse_experiment(misbehave_experiment(fmu, mode, **kw)), quiet=True,
+                          keep_trials=True)
 
 
 def _leftovers() -> set[str]:

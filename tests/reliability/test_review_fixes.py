@@ -26,7 +26,7 @@ def tiny_result():
         cfg.plant, backend="casadi"), trial=dataclasses.replace(cfg.trial, duration=0.01))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return run_experiment(cfg, quiet=True)
+        return run_experiment(cfg, quiet=True, keep_trials=True)
 
 
 def test_overwrite_refuses_a_directory_that_is_not_a_run(tiny_result, tmp_path: Path) -> None:
@@ -96,7 +96,7 @@ def test_align_start_aligns_rates_without_velocity_outputs() -> None:
             "qd1": "pi/6*cos(pi*t/6)", "qd2": "cos(t)", "qd3": "pi/8 + 0*t"},
             constants=paper_experiment().reference.constants),
     )
-    result = run_experiment(cfg, quiet=True)
+    result = run_experiment(cfg, quiet=True, keep_trials=True)
     y0 = result.laws[0].trials[0].y[0]
     names = result.output_names
     np.testing.assert_allclose([y0[names.index(n)] for n in ("qd1", "qd2", "qd3")],

@@ -44,7 +44,7 @@ def paper_run(tmp_path_factory) -> Path:
     """The full paper experiment (30 iterations through the FMU), saved."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InitialConditionWarning)
-        result = run_experiment(paper_experiment(), quiet=True)
+        result = run_experiment(paper_experiment(), quiet=True, keep_trials=True)
     return save_run(result, tmp_path_factory.mktemp("paper") / "run")
 
 

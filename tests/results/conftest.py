@@ -40,7 +40,7 @@ def tiny_config() -> ExperimentConfig:
 
 @pytest.fixture(scope="session")
 def tiny_result() -> ExperimentResult:
-    return run_experiment(tiny_config(), quiet=True, plant=ScalarDelayPlant(1.0))
+    return run_experiment(tiny_config(), quiet=True, keep_trials=True, plant=ScalarDelayPlant(1.0))
 
 
 @pytest.fixture(scope="session")

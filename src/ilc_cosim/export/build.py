@@ -1,4 +1,10 @@
-"""Compile FMU sources with the system C compiler and zip an FMU directory atomically."""
+"""Compile FMU sources with the system C compiler and zip an FMU directory atomically.
+
+Builds are reproducible: the same sources, flags and compiler give a byte-identical
+shared library (no debug information, the build directory mapped to ``.`` by
+``-ffile-prefix-map``) and a byte-identical archive (members in sorted order, fixed
+timestamps and permissions, fixed compression level).
+"""
 
 from __future__ import annotations
 
@@ -50,10 +56,18 @@ def platform_dir(fmi_version: int) -> str:
     return fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
 
 
+#: Timestamp of every member of a generated FMU (the earliest a zip file can hold).
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
 def compile_shared_library(
-    sources: Sequence[Path], include_dir: Path, output: Path, compiler: str | None = None
+    sources: Sequence[Path], include_dir: Path, output: Path, compiler: str | None = None,
+    *, build_root: Path | None = None,
 ) -> None:
     """Compile ``sources`` into the shared library ``output``.
+
+    ``build_root``: the temporary directory holding the sources; its path is mapped to
+    ``.`` in anything the compiler records (``__FILE__``), so it never reaches the binary.
 
     Raises
     ------
@@ -62,7 +76,9 @@ def compile_shared_library(
     """
     cc = find_compiler(compiler)
     output.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *CFLAGS, f"-I{include_dir}", *map(str, sources), "-o", str(output), "-lm"]
+    remap = [f"-ffile-prefix-map={build_root}=."] if build_root is not None else []
+    cmd = [cc, *CFLAGS, *remap, f"-I{include_dir}", *map(str, sources), "-o", str(output),
+           "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise BuildError(
@@ -72,17 +88,22 @@ def compile_shared_library(
 
 
 def zip_directory(directory: Path, out_path: Path) -> Path:
-    """Zip the contents of ``directory`` into ``out_path`` atomically.
+    """Zip the contents of ``directory`` into ``out_path`` atomically and reproducibly.
 
-    The archive is written to a temporary file next to ``out_path`` and renamed, so
-    a crash never leaves a torn FMU.
+    Members are stored in sorted order with the timestamp :data:`ZIP_DATE` and mode
+    0644, deflated at level 9, so the same files give the same bytes. The archive is
+    written to a temporary file next to ``out_path`` and renamed, so a crash never
+    leaves a torn FMU.
     """
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out_path) as tmp_name, zipfile.ZipFile(
-        tmp_name, "w", compression=zipfile.ZIP_DEFLATED
-    ) as zf:
-        for path in sorted(directory.rglob("*")):
-            if path.is_file():
-                zf.write(path, path.relative_to(directory).as_posix())
+    files = sorted((p.relative_to(directory).as_posix(), p) for p in directory.rglob("*")
+                   if p.is_file())
+    with atomic_path(out_path) as tmp_name, zipfile.ZipFile(tmp_name, "w") as zf:
+        for name, path in files:
+            info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3  # unix, so the mode below is read
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, path.read_bytes(), compresslevel=9)
     return out_path

@@ -157,7 +157,8 @@ def export_fmu(
             path.write_text(text)
         lib = root / "binaries" / platform_dir(fmi_version) / f"{model.name}.so"
         compile_shared_library(
-            [root / "sources" / u for u in src.compile_units], root / "sources", lib, compiler
+            [root / "sources" / u for u in src.compile_units], root / "sources", lib, compiler,
+            build_root=root,
         )
         zip_directory(root, out)
     return out

@@ -9,9 +9,11 @@ from ilc_cosim.master.experiment import (
     run_experiment,
 )
 from ilc_cosim.master.plant_setup import PlantHandle, open_plant
+from ilc_cosim.master.sink import LawProgress, MemorySink, RunHeader, TrialSink
 from ilc_cosim.master.trial import TrialResult, TrialRunner
 
 __all__ = [
     "Experiment", "ExperimentResult", "LawResult", "Verdict", "run_experiment",
     "PlantHandle", "open_plant", "TrialResult", "TrialRunner",
+    "LawProgress", "MemorySink", "RunHeader", "TrialSink",
 ]

@@ -1,22 +1,32 @@
 """The ILC master: runs the trials of every law of an experiment and decides when to stop.
 
-``Experiment(config).run()`` returns an :class:`ExperimentResult`; the CLI and the
-report only read it (or the run directory written by :mod:`ilc_cosim.results.run_store`).
+``Experiment(config).run()`` returns an :class:`ExperimentResult`; each trial goes to a
+sink as it ends (the run store, :mod:`ilc_cosim.results.store`), and the master keeps only
+what the next trial and the stop rules need. The CLI and the report read the run
+directory.
 """
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ilc_cosim.config import ExperimentConfig
-from ilc_cosim.exceptions import InitialConditionWarning
+from ilc_cosim.exceptions import ConfigError, InitialConditionWarning
 from ilc_cosim.learning.law import LearningLaw
 from ilc_cosim.master.metrics import TrialMetrics, trial_metrics
 from ilc_cosim.master.plant_setup import PlantHandle, open_plant
+from ilc_cosim.master.sink import (
+    LawProgress,
+    MemorySink,
+    RunHeader,
+    TrialSink,
+    Verdict,
+    _Fanout,
+)
 from ilc_cosim.master.trial import TrialResult, TrialRunner
 from ilc_cosim.plants.protocol import Plant
 from ilc_cosim.reference import time_grid
@@ -25,41 +35,53 @@ __all__ = ["Experiment", "ExperimentResult", "LawResult", "Verdict", "run_experi
 
 
 @dataclass(frozen=True)
-class Verdict:
-    """How a law's run ended.
+class LawResult:
+    """One law's run: the metrics of every trial, the verdict, the last trial.
+
+    The master does not keep every trial's signals (they go to the sink, e.g. the run
+    store); ``trials`` holds them only when the run was made with ``keep_trials=True``.
 
     Attributes
     ----------
-    status : {"converged", "iteration_limit", "diverged"}
-    reason : str
-        One line, e.g. ``"max |e| 3.1e+02 rad exceeds 100 x the first trial's"``.
-    iterations : int
-        Trials run.
+    law : LearningLaw
+    metrics : tuple of TrialMetrics
+        Every trial, 1..n (a resumed run includes the trials run before).
+    verdict : Verdict
+    last_trial : TrialResult or None
+        The last trial run (None if a resumed law ran no trial in this session).
+    kept_trials : tuple of TrialResult or None
+        Every trial of this session, with ``keep_trials=True``; else None.
     """
 
-    status: str
-    reason: str
-    iterations: int
-
-    @property
-    def ok(self) -> bool:
-        """False when the law diverged."""
-        return self.status != "diverged"
-
-
-@dataclass(frozen=True)
-class LawResult:
-    """All trials of one law, their metrics and the verdict."""
-
     law: LearningLaw
-    trials: tuple[TrialResult, ...]
     metrics: tuple[TrialMetrics, ...]
     verdict: Verdict
+    last_trial: TrialResult | None = None
+    kept_trials: tuple[TrialResult, ...] | None = None
+
+    @property
+    def trials(self) -> tuple[TrialResult, ...]:
+        """Every trial's signals, if kept (``run_experiment(cfg, keep_trials=True)``).
+
+        Raises
+        ------
+        AttributeError
+            If the run did not keep them (read them from the run store instead:
+            ``load_run(dir).trial(law, k)``).
+        """
+        if self.kept_trials is None:
+            raise AttributeError(
+                f"law {self.law.name!r}: the trials' signals were not kept in memory; run "
+                "with keep_trials=True or read them from the run store "
+                "(load_run(dir).trial(law, k))"
+            )
+        return self.kept_trials
 
 
 @dataclass(frozen=True)
 class ExperimentResult:
-    """Everything a run produced (the run directory holds the same).
+    """Everything a run produced, except the signals of every trial (those went to the
+    sink; see :class:`LawResult`).
 
     Attributes
     ----------
@@ -118,6 +140,15 @@ class Experiment:
     plant : Plant or None
         A plant object to use instead of opening ``config.plant`` (its outputs must be
         ordered as ``config.plant.output_order``); the caller keeps ownership.
+    sink : TrialSink or None
+        Receives every trial as it ends (e.g. a :class:`~ilc_cosim.results.store.RunStore`).
+    keep_trials : bool
+        Also keep every trial's signals in memory (``LawResult.trials``); memory then
+        grows with the iterations.
+    resume : Mapping[str, LawProgress] or None
+        Continue each named law from where it stopped (see :class:`LawProgress`); the
+        trials continue with the same numbers and give the same results as an
+        uninterrupted run.
     """
 
     def __init__(
@@ -127,11 +158,22 @@ class Experiment:
         quiet: bool = False,
         compiled: bool = True,
         plant: Plant | None = None,
+        sink: TrialSink | None = None,
+        keep_trials: bool = False,
+        resume: Mapping[str, LawProgress] | None = None,
     ):
         self.config = config
         self.quiet = quiet
         self.compiled = compiled
         self.plant = plant
+        self._memory = MemorySink() if keep_trials else None
+        sinks = [s for s in (sink, self._memory) if s is not None]
+        self.sink: TrialSink | None = _Fanout(sinks) if len(sinks) > 1 else (
+            sinks[0] if sinks else None)
+        self.resume = dict(resume or {})
+        unknown = sorted(set(self.resume) - {law.name for law in config.laws})
+        if unknown:
+            raise ConfigError(f"resume: no law named {unknown[0]!r} in the experiment")
 
     def run(self) -> ExperimentResult:
         """Run every law for up to ``config.iterations`` trials."""
@@ -142,27 +184,44 @@ class Experiment:
         order = [cfg.reference.signal_names.index(n) for n in ref_names]
         r, rd = values[:, order], rates[:, order]
         n = len(cfg.plant.outputs)
-        caught: list[str] = []
         with warnings.catch_warnings(record=True) as record:
             warnings.simplefilter("always")
+            self._record, self._forwarded = record, 0
             if self.plant is not None:
                 handle = PlantHandle(self.plant, {"kind": type(self.plant).__name__})
-                law_results = tuple(self._run_law(law, handle, t, r, rd) for law in cfg.laws)
-                plant_info = handle.info
+                law_results = self._run_laws(handle, t, r, rd, ref_names)
             else:
                 with open_plant(cfg.plant, r0=r[0, :n], rd0=rd[0, :n]) as handle:
-                    law_results = tuple(
-                        self._run_law(law, handle, t, r, rd) for law in cfg.laws
-                    )
-                    plant_info = handle.info
+                    law_results = self._run_laws(handle, t, r, rd, ref_names)
+            self._forward_warnings()
+        caught = [_describe(w) for w in record]
         for w in record:
-            caught.append(f"{w.category.__name__}: {w.message}")
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         return ExperimentResult(
             config=cfg, t=t, r=r, rd=rd, reference_names=ref_names,
             output_names=cfg.plant.output_order, laws=law_results,
-            plant_info=plant_info, warnings=tuple(dict.fromkeys(caught)),
+            plant_info=handle.info, warnings=tuple(dict.fromkeys(caught)),
         )
+
+    def _run_laws(self, handle: PlantHandle, t, r, rd, ref_names) -> tuple[LawResult, ...]:
+        cfg = self.config
+        if self.sink is not None:
+            self.sink.begin(RunHeader(cfg, t, r, rd, ref_names, cfg.plant.output_order,
+                                      handle.info))
+        results = []
+        for law in cfg.laws:
+            lr = self._run_law(law, handle, t, r, rd)
+            if self.sink is not None:
+                self._forward_warnings()
+                self.sink.end_law(law.name, lr.verdict)
+            results.append(lr)
+        return tuple(results)
+
+    def _forward_warnings(self) -> None:
+        new = self._record[self._forwarded:]
+        if new and self.sink is not None:
+            self._forwarded = len(self._record)
+            self.sink.warnings([_describe(w) for w in new])
 
     def _run_law(
         self, law: LearningLaw, handle: PlantHandle, t: np.ndarray, r: np.ndarray,
@@ -171,20 +230,35 @@ class Experiment:
         cfg = self.config
         n = len(cfg.plant.outputs)
         dt = cfg.trial.step
+        progress = self.resume.get(law.name)
+        metrics: list[TrialMetrics] = list(progress.metrics) if progress else []
+        verdict = progress.verdict if progress else None
+        if verdict is not None and verdict.status == "iteration_limit":
+            verdict = None  # the limit may have been raised: continue
+        if verdict is None and metrics:
+            verdict = _judge(metrics, cfg, len(metrics))
+        if verdict is None and len(metrics) >= cfg.iterations:
+            verdict = _limit_verdict(metrics, cfg)
+        if verdict is not None:  # nothing left to run
+            return LawResult(law, tuple(metrics), verdict, None,
+                             () if self._memory is not None else None)
         runner = TrialRunner(
             handle.plant, law, r[:, :n], rd[:, :n], dt,
             has_velocity=bool(cfg.plant.velocities), compiled=self.compiled,
         )
         u_ff = np.zeros((len(t), n))
-        trials: list[TrialResult] = []
-        metrics: list[TrialMetrics] = []
-        verdict = None
-        bar = _progress(cfg.iterations, law.name, self.quiet)
+        if metrics:
+            if progress.next_input is None:
+                raise ConfigError(f"resume: law {law.name!r} has {len(metrics)} trials but "
+                                  "no stored input for the next one")
+            u_ff = progress.next_input
+        trial = None
+        sink = self.sink
+        bar = _progress(cfg.iterations, law.name, self.quiet, initial=len(metrics))
         try:
-            for k in range(1, cfg.iterations + 1):
+            for k in range(len(metrics) + 1, cfg.iterations + 1):
                 trial = runner.run(u_ff, k)
                 m = trial_metrics(trial, t, r, cfg.plant, dt)
-                trials.append(trial)
                 metrics.append(m)
                 if k == 1:
                     _warn_initial_error(trial, law, cfg.plant.outputs)
@@ -192,28 +266,43 @@ class Experiment:
                     bar.set_postfix_str(f"max|e| {m.max_tracked_error:.3e}")
                     bar.update(1)
                 verdict = _judge(metrics, cfg, k)
+                last = verdict is not None or k == cfg.iterations
+                u_ff = None if verdict is not None else runner.next_input(trial)
+                if sink is not None:
+                    self._forward_warnings()
+                    sink.trial(law.name, trial, m, u_ff, last)
                 if verdict is not None:
                     break
-                u_ff = runner.next_input(trial)
         finally:
             if bar is not None:
                 bar.close()
         if verdict is None:
-            verdict = Verdict(
-                "iteration_limit",
-                f"stopped at the iteration limit ({cfg.iterations}); final max |e| "
-                f"{metrics[-1].max_tracked_error:.3e}",
-                len(trials),
-            )
-        return LawResult(law, tuple(trials), tuple(metrics), verdict)
+            verdict = _limit_verdict(metrics, cfg)
+        kept = None
+        if self._memory is not None:
+            kept = tuple(self._memory.trials.get(law.name, ()))
+        return LawResult(law, tuple(metrics), verdict, trial, kept)
 
 
-def _progress(total: int, name: str, quiet: bool):
+def _describe(w: warnings.WarningMessage) -> str:
+    return f"{w.category.__name__}: {w.message}"
+
+
+def _limit_verdict(metrics: list[TrialMetrics], cfg: ExperimentConfig) -> Verdict:
+    return Verdict(
+        "iteration_limit",
+        f"stopped at the iteration limit ({cfg.iterations}); final max |e| "
+        f"{metrics[-1].max_tracked_error:.3e}",
+        len(metrics),
+    )
+
+
+def _progress(total: int, name: str, quiet: bool, initial: int = 0):
     if quiet:
         return None
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc=f"{name:>14}", unit="trial", leave=True)
+    return tqdm(total=total, initial=initial, desc=f"{name:>14}", unit="trial", leave=True)
 
 
 def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int) -> Verdict | None:
@@ -264,6 +353,15 @@ def run_experiment(
     quiet: bool = False,
     compiled: bool = True,
     plant: Plant | None = None,
+    sink: TrialSink | None = None,
+    keep_trials: bool = False,
+    resume: Mapping[str, LawProgress] | None = None,
 ) -> ExperimentResult:
-    """Run ``config`` and return its :class:`ExperimentResult` (see :class:`Experiment`)."""
-    return Experiment(config, quiet=quiet, compiled=compiled, plant=plant).run()
+    """Run ``config`` and return its :class:`ExperimentResult` (see :class:`Experiment`).
+
+    Without a ``sink`` and without ``keep_trials`` only the metrics and each law's last
+    trial are kept; ``keep_trials=True`` keeps every trial in memory (for tests and small
+    studies); a :class:`~ilc_cosim.results.store.RunStore` sink streams them to disk.
+    """
+    return Experiment(config, quiet=quiet, compiled=compiled, plant=plant, sink=sink,
+                      keep_trials=keep_trials, resume=resume).run()

@@ -109,7 +109,22 @@ def open_plant(
         }
         if cfg.isolated:
             info.update(isolated=True, timeout=cfg.timeout)
+    info["units"] = _units(cfg, model, plant)
     try:
         yield PlantHandle(plant, info)
     finally:
         plant.close()
+
+
+def _units(cfg: PlantConfig, model, plant) -> dict[str, str]:
+    """Units of the mapped inputs and outputs (``""`` when unknown), for labels."""
+    found: dict[str, str] = {}
+    if model is not None:
+        for v in (*model.states, *model.inputs, *model.outputs):
+            found[v.name] = v.unit
+    md = getattr(plant, "model_description", None)
+    for v in getattr(md, "modelVariables", ()) or ():
+        unit = getattr(v, "unit", None) or getattr(getattr(v, "declaredType", None), "unit",
+                                                    None)
+        found.setdefault(v.name, unit or "")
+    return {n: found.get(n, "") for n in (*cfg.inputs, *cfg.output_order)}

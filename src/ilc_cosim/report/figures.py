@@ -45,28 +45,35 @@ def paper_figures(run: RunData, out_dir: str | Path) -> dict[str, Path]:
     plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    sig = run.signals()
     names = run.info["signals"]
     tracked, monitor = names["tracked"], names["monitor"]
     outputs, inputs = names["output_names"], names["inputs"]
     laws = run.law_names
-    t = sig["t"]
-    r = sig["r"]
+    t = run.t
+    r = run.r
     paths: dict[str, Path] = {}
+    # the trials shown: 1, 5, 10 and the last, of those whose signals the store kept
+    shown_of: dict[str, list[int]] = {}
+    trials: dict[tuple[str, int], object] = {}
+    for law in laws:
+        kept = run.kept_iterations(law)
+        n_it = len(run.curve(law, tracked[0]))
+        shown_of[law] = sorted({i for i in (1, 5, 10, n_it) if i in kept} or set(kept[-1:]))
+        for it in shown_of[law]:
+            trials[law, it] = run.trial(law, it)
+    last = {law: trials[law, shown_of[law][-1]] for law in laws if shown_of[law]}
 
     # figure 8: tracking at iterations 1, 5, 10, last
     fig, axes = plt.subplots(len(tracked), len(laws), figsize=(5 * len(laws), 2.6 * len(tracked)),
                              squeeze=False, sharex=True)
     for j, law in enumerate(laws):
-        y = sig[f"{law}__y"]
-        n_it = y.shape[0]
-        shown = sorted({i for i in (1, 5, 10, n_it) if i <= n_it})
+        shown = shown_of[law]
         for i, name in enumerate(tracked):
             ax = axes[i, j]
             ax.plot(t, r[:, i], "k--", lw=1.5, label="desired")
             col = outputs.index(name)
             for it in shown:
-                ax.plot(t, y[it - 1, :, col], lw=1, label=f"iteration {it}")
+                ax.plot(t, trials[law, it].y[:, col], lw=1, label=f"iteration {it}")
             ax.set_ylabel(f"{name} [rad]")
             ax.set_title(f"{law}: joint {name}", fontsize=9)
             ax.grid(alpha=0.3)
@@ -78,8 +85,8 @@ def paper_figures(run: RunData, out_dir: str | Path) -> dict[str, Path]:
     # figure 9: kp, kd over time in the last iteration
     fig, axes = plt.subplots(len(tracked), 2, figsize=(10, 2.4 * len(tracked)), squeeze=False,
                              sharex=True)
-    for law in laws:
-        kp, kd = sig[f"{law}__kp"][-1], sig[f"{law}__kd"][-1]
+    for law in last:
+        kp, kd = last[law].kp, last[law].kd
         for i, name in enumerate(tracked):
             axes[i, 0].plot(t, kp[:, i], lw=1, label=law)
             axes[i, 1].plot(t, kd[:, i], lw=1, label=law)
@@ -98,10 +105,10 @@ def paper_figures(run: RunData, out_dir: str | Path) -> dict[str, Path]:
         ix, iy = len(tracked), len(tracked) + 1
         fig, ax = plt.subplots(figsize=(5.5, 5))
         ax.plot(r[:, ix], r[:, iy], "k--", lw=1.5, label="desired")
-        for law in laws:
-            y = sig[f"{law}__y"][-1]
+        for law in last:
+            y = last[law].y
             ax.plot(y[:, outputs.index(monitor[0])], y[:, outputs.index(monitor[1])], lw=1,
-                    label=f"{law}, iteration {sig[f'{law}__y'].shape[0]}")
+                    label=f"{law}, iteration {last[law].iteration}")
         ax.set_xlabel(f"{monitor[0]} [m]")
         ax.set_ylabel(f"{monitor[1]} [m]")
         ax.set_aspect("equal", adjustable="datalim")

@@ -1,0 +1,158 @@
+"""The small files of a run directory: ``run.json``, ``metrics.csv``, ``inputs.csv``.
+
+They are text (diffable) and rewritten atomically. ``metrics.csv`` and ``inputs.csv`` are
+written when a run ends, from the metrics in ``run.h5`` (so a resumed run's tables hold
+every trial); ``run.json`` is written when the run starts (``"status": "running"``) and
+rewritten when a law ends, a warning is raised and the run ends (``"complete"``).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import platform
+from datetime import UTC, datetime
+from importlib import metadata
+from typing import Any
+
+import numpy as np
+
+from ilc_cosim.config import experiment_to_dict
+from ilc_cosim.master.sink import RunHeader
+
+__all__ = ["RUN_FORMAT", "package_versions", "run_json", "metrics_csv", "inputs_csv",
+           "jsonable"]
+
+RUN_FORMAT = "ilc-cosim-run/2"
+METRIC_HEADER = ["law", "iteration", "signal", "max_abs_error", "rms_error"]
+INPUT_HEADER = ["law", "iteration", "input", "peak_abs", "start_abs", "rms"]
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages that determine the results."""
+    out = {"python": platform.python_version()}
+    for name in ("ilc-cosim", "numpy", "casadi", "fmpy", "control", "scipy", "matplotlib",
+                 "h5py"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` with dataclasses, mappings, tuples and numpy values made JSON types."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict) or hasattr(obj, "items"):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    return obj
+
+
+def _law_json(law, verdict) -> dict:
+    return {
+        "name": law.name,
+        "type": "self_learning" if type(law.gains).__name__ == "SelfLearningGains" else "pd",
+        "mode": law.mode,
+        "gains": jsonable(law.gains),
+        "lead": law.lead,
+        "forgetting": law.forgetting,
+        "q_filter": jsonable(law.q_filter),
+        "input_limit": jsonable(law.input_limit),
+        "verdict": jsonable(verdict),
+    }
+
+
+def run_json(header: RunHeader, verdicts: dict, warnings: list[str], *, status: str,
+             created: str | None = None, resumed: list[str] | None = None) -> dict:
+    """The content of ``run.json``.
+
+    Parameters
+    ----------
+    header : RunHeader
+    verdicts : dict
+        Law name -> :class:`~ilc_cosim.master.experiment.Verdict` (laws not ended: absent).
+    warnings : list of str
+    status : {"running", "complete", "interrupted"}
+    created, resumed : str, list of str
+        ISO times the run was started and resumed.
+    """
+    cfg = header.config
+    return {
+        "format": RUN_FORMAT,
+        "name": cfg.name,
+        "description": cfg.description,
+        "status": status,
+        "created": created or now(),
+        "resumed": list(resumed or []),
+        "source": cfg.source,
+        "config": {
+            "plant": jsonable(cfg.plant),
+            "trial": jsonable(cfg.trial),
+            "reference": {
+                "signals": dict(cfg.reference.expressions),
+                "constants": dict(cfg.reference.constants),
+                "csv": cfg.reference.csv_path,
+            },
+            "iterations": cfg.iterations,
+            "stop": jsonable(cfg.stop),
+            "output": jsonable(cfg.output),
+        },
+        "experiment": experiment_to_dict(cfg),
+        "laws": [_law_json(law, verdicts.get(law.name)) for law in cfg.laws],
+        "signals": {
+            "output_names": list(header.output_names),
+            "reference_names": list(header.reference_names),
+            "tracked": list(cfg.plant.outputs),
+            "inputs": list(cfg.plant.inputs),
+            "monitor": list(cfg.plant.monitor),
+        },
+        "store": {"file": "run.h5", "policy": cfg.output.store},
+        "plant": header.plant_info,
+        "versions": package_versions(),
+        "warnings": list(dict.fromkeys(warnings)),
+        "ok": all(v.ok for v in verdicts.values()),
+    }
+
+
+def now() -> str:
+    """The current UTC time, ISO 8601 to the second."""
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _csv(rows: list[list[Any]], header: list[str]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def metrics_csv(laws: dict[str, dict[str, np.ndarray]], names: list[str]) -> str:
+    """``metrics.csv``: per law (in order), iteration and signal ``names``."""
+    rows = []
+    for law, a in laws.items():
+        for i in range(a["max_abs_error"].shape[0]):
+            for j, sig in enumerate(names):
+                rows.append([law, i + 1, sig, repr(float(a["max_abs_error"][i, j])),
+                             repr(float(a["rms_error"][i, j]))])
+    return _csv(rows, METRIC_HEADER)
+
+
+def inputs_csv(laws: dict[str, dict[str, np.ndarray]], names: list[str]) -> str:
+    """``inputs.csv``: per law, iteration and input ``names``."""
+    rows = []
+    for law, a in laws.items():
+        for i in range(a["peak_abs"].shape[0]):
+            for j, inp in enumerate(names):
+                rows.append([law, i + 1, inp, repr(float(a["peak_abs"][i, j])),
+                             repr(float(a["start_abs"][i, j])),
+                             repr(float(a["rms_input"][i, j]))])
+    return _csv(rows, INPUT_HEADER)
