@@ -32,7 +32,7 @@ def _tiny(iterations: int, store: str = "all"):
     ("milestones", [1, 5, 10, 12]),
 ])
 def test_store_setting_keeps_exactly_the_trials_it_says(tmp_path, store, kept) -> None:
-    result = record_run(_tiny(12, store), tmp_path / "run", plant=ScalarDelayPlant(1.0))
+    result = record_run(_tiny(12, store), tmp_path / "run", plant=ScalarDelayPlant(1.0), quiet=True)
     run = load_run(tmp_path / "run")
     for lr in result.laws:
         assert run.kept_iterations(lr.law.name) == kept
@@ -53,7 +53,7 @@ class _nothing:
 def test_milestones_keep_30_and_the_last_trial_of_a_stopped_law(tmp_path) -> None:
     cfg = dataclasses.replace(_tiny(40, "milestones"),
                               stop=dataclasses.replace(tiny_config().stop, tolerance=1e-3))
-    result = record_run(cfg, tmp_path / "run", plant=ScalarDelayPlant(1.0))
+    result = record_run(cfg, tmp_path / "run", plant=ScalarDelayPlant(1.0), quiet=True)
     run = load_run(tmp_path / "run")
     for lr in result.laws:
         n = lr.verdict.iterations
@@ -64,7 +64,7 @@ def test_milestones_keep_30_and_the_last_trial_of_a_stopped_law(tmp_path) -> Non
 def test_readers_return_the_trials_bit_for_bit(tmp_path) -> None:
     cfg = _tiny(5)
     kept = run_experiment(cfg, quiet=True, keep_trials=True, plant=ScalarDelayPlant(1.0))
-    record_run(cfg, tmp_path / "run", plant=ScalarDelayPlant(1.0))
+    record_run(cfg, tmp_path / "run", plant=ScalarDelayPlant(1.0), quiet=True)
     run = load_run(tmp_path / "run")
     for lr in kept.laws:
         for tr in lr.trials:
@@ -95,10 +95,10 @@ def test_run_experiment_without_a_sink_keeps_only_the_last_trial() -> None:
 
 @pytest.mark.parametrize("store", ["all", "every:2"])
 def test_resume_gives_the_uninterrupted_run_bit_for_bit(tmp_path, store) -> None:
-    record_run(_tiny(9, store), tmp_path / "whole", plant=ScalarDelayPlant(1.0))
-    record_run(_tiny(3, store), tmp_path / "parts", plant=ScalarDelayPlant(1.0))
-    resume_run(tmp_path / "parts", iterations=6, plant=ScalarDelayPlant(1.0))
-    resumed = resume_run(tmp_path / "parts", iterations=9, plant=ScalarDelayPlant(1.0))
+    record_run(_tiny(9, store), tmp_path / "whole", plant=ScalarDelayPlant(1.0), quiet=True)
+    record_run(_tiny(3, store), tmp_path / "parts", plant=ScalarDelayPlant(1.0), quiet=True)
+    resume_run(tmp_path / "parts", iterations=6, plant=ScalarDelayPlant(1.0), quiet=True)
+    resumed = resume_run(tmp_path / "parts", iterations=9, plant=ScalarDelayPlant(1.0), quiet=True)
     a, b = load_run(tmp_path / "whole"), load_run(tmp_path / "parts")
     for name in ("metrics.csv", "inputs.csv"):
         assert (tmp_path / "whole" / name).read_bytes() == (tmp_path / "parts" / name).read_bytes()
@@ -114,17 +114,17 @@ def test_resume_gives_the_uninterrupted_run_bit_for_bit(tmp_path, store) -> None
 
 
 def test_resume_refuses_fewer_iterations_than_done(tmp_path) -> None:
-    record_run(_tiny(4), tmp_path / "run", plant=ScalarDelayPlant(1.0))
+    record_run(_tiny(4), tmp_path / "run", plant=ScalarDelayPlant(1.0), quiet=True)
     with pytest.raises(ConfigError, match="already has 4 trials"):
-        resume_run(tmp_path / "run", iterations=3, plant=ScalarDelayPlant(1.0))
+        resume_run(tmp_path / "run", iterations=3, plant=ScalarDelayPlant(1.0), quiet=True)
 
 
 def test_incomplete_trials_are_ignored_on_read_and_trimmed_on_resume(tmp_path) -> None:
     """A writer killed between writing a trial and committing it: the trial is not read,
     and resuming rewrites it."""
-    record_run(_tiny(3), tmp_path / "whole", plant=ScalarDelayPlant(1.0))
+    record_run(_tiny(3), tmp_path / "whole", plant=ScalarDelayPlant(1.0), quiet=True)
     out = tmp_path / "run"
-    record_run(_tiny(3), out, plant=ScalarDelayPlant(1.0))
+    record_run(_tiny(3), out, plant=ScalarDelayPlant(1.0), quiet=True)
     h5py = pytest.importorskip("h5py")
     with h5py.File(out / "run.h5", "a") as f:  # un-commit trial 3 of both laws
         for law in ("p", "fast"):
@@ -135,7 +135,7 @@ def test_incomplete_trials_are_ignored_on_read_and_trimmed_on_resume(tmp_path) -
     (out / "run.json").write_text(json.dumps({**info, "status": "running"}))
     run = load_run(out)
     assert run.kept_iterations("p") == [1, 2] and len(run.curve("p", "y")) == 2
-    resume_run(out, plant=ScalarDelayPlant(1.0))
+    resume_run(out, plant=ScalarDelayPlant(1.0), quiet=True)
     a, b = load_run(tmp_path / "whole"), load_run(out)
     np.testing.assert_array_equal(a.trial("p", 3).y, b.trial("p", 3).y)
     assert (tmp_path / "whole" / "metrics.csv").read_bytes() == (out / "metrics.csv").read_bytes()
@@ -154,18 +154,21 @@ def test_output_store_setting_is_validated_naming_file_and_key(tmp_path) -> None
 
 
 def test_a_second_writer_is_refused(tmp_path) -> None:
-    record_run(_tiny(2), tmp_path / "run", plant=ScalarDelayPlant(1.0))
+    record_run(_tiny(2), tmp_path / "run", plant=ScalarDelayPlant(1.0), quiet=True)
     with RunStore(tmp_path / "run", resume=True):
         with pytest.raises(ConfigError, match="another process is writing"):
             RunStore(tmp_path / "run", resume=True)
 
 
 def test_store_file_is_plain_hdf5_with_named_signals(tmp_path) -> None:
-    record_run(_tiny(2), tmp_path / "run", plant=ScalarDelayPlant(1.0))
+    record_run(_tiny(2), tmp_path / "run", plant=ScalarDelayPlant(1.0), quiet=True)
     h5py = pytest.importorskip("h5py")
     with h5py.File(tmp_path / "run" / h5store.STORE_FILE, "r") as f:  # a clean close
         assert list(f.attrs["output_names"]) == ["y"]
         assert f["laws/p/y"].shape == (2, 101, 1)
         assert f["laws/p/y"].chunks == (1, 101, 1)  # one chunk per trial
-        assert f["laws/p/max_abs_error"].shape == (2, 1)
+        assert list(f["laws/p/metrics"].attrs["columns"]) == [
+            "max_abs_error:y", "rms_error:y", "peak_abs:u", "start_abs:u", "rms_input:u"]
+        assert f["laws/p/metrics"].shape == (2, 5)
+        assert f["laws/p/metrics"][1, 0] == load_run(tmp_path / "run").curve("p", "y")[1]
         assert f["laws/p/committed"][0] == 2

@@ -237,17 +237,75 @@ def ensure_fmu(
     """
     from ilc_cosim.model import load_builtin_model
 
-    model = load_builtin_model(model_name)
     directory = Path(out_dir) if out_dir is not None else default_fmu_dir()
+    fingerprint = _fingerprint(model_name, fmi_version, n_substeps)
+    known = _read_sidecar(directory, model_name, fmi_version, n_substeps)
+    if fingerprint and known and known.get("fingerprint") == fingerprint:
+        path = directory / known["file"]
+        if path.is_file() and _stored_key(path) == known["key"]:
+            return path  # nothing it is made from changed: no model build, no codegen
+    model = load_builtin_model(model_name)
     path = directory / fmu_file_name(model.name, fmi_version, n_substeps)
     key = _generate(model, fmi_version, n_substeps).key
-    if path.is_file() and _stored_key(path) == key:
-        return path
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BuildError(f"cannot create the FMU directory {directory}: {exc}") from exc
-    export_fmu(model, path, fmi_version=fmi_version, n_substeps=n_substeps, compiler=compiler)
+    if not (path.is_file() and _stored_key(path) == key):
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BuildError(f"cannot create the FMU directory {directory}: {exc}") from exc
+        export_fmu(model, path, fmi_version=fmi_version, n_substeps=n_substeps,
+                   compiler=compiler)
+    if fingerprint:
+        _write_sidecar(directory, model_name, fmi_version, n_substeps,
+                       {"fingerprint": fingerprint, "key": key, "file": path.name})
     return path
+
+
+def _fingerprint(model_name: str, fmi_version: int, n_substeps: int) -> str | None:
+    """SHA-256 of everything the generated sources are made from: the model's source
+    file, the model, export and template sources of ilc-cosim, the FMI headers, the
+    CasADi version and the options. Equal fingerprints give equal build keys, so
+    :func:`ensure_fmu` need not build the model to know its FMU is current."""
+    from importlib import metadata
+
+    from ilc_cosim.model.registry import builtin_model_source
+
+    source = builtin_model_source(model_name)
+    if source is None or not source.is_file():
+        return None
+    here = Path(__file__).resolve().parent
+    files = [source, *sorted(here.glob("*.py")), *sorted((here / "templates").glob("*")),
+             *sorted((here.parent / "model").glob("*.py")),
+             *sorted(codegen.fmi_header_dir().glob("*.h"))]
+    h = hashlib.sha256(_KEY_VERSION.encode())
+    h.update(json.dumps({"model": model_name.lower(), "fmi_version": fmi_version,
+                         "n_substeps": n_substeps,
+                         "casadi": metadata.version("casadi")}, sort_keys=True).encode())
+    for f in files:
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _sidecar(directory: Path, model_name: str, fmi_version: int, n_substeps: int) -> Path:
+    return directory / ".build" / f"{model_name.lower()}-fmi{fmi_version}-n{n_substeps}.json"
+
+
+def _read_sidecar(directory: Path, *args) -> dict | None:
+    try:
+        data = json.loads(_sidecar(directory, *args).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and {"fingerprint", "key", "file"} <= set(data) \
+        else None
+
+
+def _write_sidecar(directory: Path, model_name: str, fmi_version: int, n_substeps: int,
+                   data: dict) -> None:
+    from ilc_cosim.atomic import atomic_write_text
+
+    try:
+        atomic_write_text(_sidecar(directory, model_name, fmi_version, n_substeps),
+                          json.dumps(data) + "\n")
+    except OSError:  # a read-only FMU directory: the check stays the slow one
+        pass
 
 

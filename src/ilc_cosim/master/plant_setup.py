@@ -69,7 +69,11 @@ def open_plant(
     """
     from ilc_cosim.model import load_builtin_model
 
-    model = load_builtin_model(cfg.model) if cfg.fmu is None else None
+    builtin = cfg.fmu is None
+    # the symbolic model is built only when needed: to simulate it, or to check start
+    # values against its states (the FMU alone knows its variables and units)
+    need_model = builtin and (cfg.backend == "casadi" or bool(cfg.start) or cfg.align_start)
+    model = load_builtin_model(cfg.model) if need_model else None
     start = start_values(cfg, r0, rd0, model.velocity_of if model is not None else None)
     if model is not None:
         unknown = [s for s in start if s not in model.state_names]
@@ -89,7 +93,7 @@ def open_plant(
         from ilc_cosim.export import ensure_fmu
         from ilc_cosim.plants import FmuPlant
 
-        if model is not None:
+        if builtin:
             path = ensure_fmu(cfg.model, fmi_version=cfg.fmi_version, n_substeps=cfg.n_substeps)
             start = {f"{k}_0": v for k, v in start.items()}
         else:

@@ -14,7 +14,10 @@ from ilc_cosim.report.figures import FIGURE_TITLES, paper_figures
 from ilc_cosim.report.sweep_section import sweep_report_section
 from ilc_cosim.results.run_store import RunData
 
-__all__ = ["write_report", "write_sweep_report", "render_html", "render_pdf"]
+__all__ = ["write_report", "write_sweep_report", "render_html", "render_pdf", "REPORT_DATA"]
+
+#: Files of the run copied into ``<report>/data/``: what the report was made from.
+REPORT_DATA = ("metrics.csv", "inputs.csv", "run.json", "analysis.json")
 
 _CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;
@@ -98,7 +101,10 @@ def render_pdf(content: ReportContent, figures: dict[str, Path], path: Path) -> 
 def write_report(
     run: RunData, out_dir: str | Path, *, formats: Sequence[str] = ("html", "pdf")
 ) -> list[Path]:
-    """Write the figures (PNG) and the report in ``formats`` into ``out_dir``.
+    """Write the figures (PNG) and the report in ``formats`` into ``out_dir``, and the
+    tables the report was made from (``metrics.csv``, ``inputs.csv``, ``run.json``,
+    ``analysis.json`` if any) into ``out_dir/data/``, so a report can be checked against
+    a fresh run.
 
     Returns
     -------
@@ -116,6 +122,10 @@ def write_report(
         if copy.resolve() != png.resolve():
             atomic_write_bytes(copy, png.read_bytes())
         figures[png.stem] = copy
+    for name in REPORT_DATA:
+        src = run.path / name
+        if src.is_file() and (out / "data" / name).resolve() != src.resolve():
+            atomic_write_bytes(out / "data" / name, src.read_bytes())
     return _write_formats(report_content(run), figures, out, formats)
 
 

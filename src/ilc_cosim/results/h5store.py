@@ -9,8 +9,9 @@ Layout (``(n_samples, n_signals)`` per trial, as everywhere in ilc-cosim)::
 
     /t, /r, /rd                       time grid (s) and reference (values, rates)
     /laws/<law>/committed   (1,)      number of complete trials: the commit point
-    /laws/<law>/max_abs_error, rms_error          (capacity, n_ref)  per trial, ref order
-    /laws/<law>/peak_abs, start_abs, rms_input    (capacity, n_in)   per trial
+    /laws/<law>/metrics     (capacity, 2 n_ref + 3 n_in)  one row per trial: max_abs_error
+                            and rms_error per reference signal, peak_abs, start_abs and
+                            rms_input per input (attribute ``columns`` names them)
     /laws/<law>/notes       (capacity, 2)         nonfinite, failure (UTF-8, "" = none)
     /laws/<law>/iteration   (n_kept,)             trial number of each kept signal row
     /laws/<law>/y, u, u_ff, e, de, kp, kd  (n_kept, n_samples, n_signals)  chunk = 1 trial
@@ -109,8 +110,11 @@ class StoreWriter:
     def __init__(self, f) -> None:
         self._f = f
         self._laws = {name: f[f"laws/{name}"] for name in f["laws"]}
+        # dataset handles looked up once (an h5py path lookup costs ~0.1 ms)
+        self._ds = {name: {key: g[key] for key in g} for name, g in self._laws.items()}
         self._n_kept = {name: int(g["iteration"].shape[0]) for name, g in self._laws.items()}
         self._committed = {name: int(g["committed"][0]) for name, g in self._laws.items()}
+        self._cap = {name: int(g["metrics"].shape[0]) for name, g in self._laws.items()}
         f.swmr_mode = True
 
     @classmethod
@@ -121,6 +125,8 @@ class StoreWriter:
         h5py = _h5py()
         tmp = path.with_name(f".{path.name}.tmp")
         n_samples = len(t)
+        columns = [f"{k}:{n}" for k in _METRIC_REF for n in layout.reference_names] + [
+            f"{k}:{n}" for k in _METRIC_IN for n in layout.input_names]
         with h5py.File(tmp, "w", libver="latest") as f:
             f.attrs["format"] = FORMAT
             for key in ("output_names", "input_names", "reference_names"):
@@ -128,14 +134,13 @@ class StoreWriter:
             f.create_dataset("t", data=t)
             f.create_dataset("r", data=r)
             f.create_dataset("rd", data=rd)
-            n_ref, n_in = len(layout.reference_names), len(layout.input_names)
+            n_in = len(layout.input_names)
             for name in layout.laws:
                 g = f.create_group(f"laws/{name}")
                 g.create_dataset("committed", data=np.zeros(1, dtype=np.int64))
-                for key, width in [(k, n_ref) for k in _METRIC_REF] + [
-                        (k, n_in) for k in _METRIC_IN]:
-                    g.create_dataset(key, (0, width), maxshape=(None, width),
-                                     chunks=(_BLOCK, width), dtype="f8")
+                m = g.create_dataset("metrics", (0, len(columns)), maxshape=(None, len(columns)),
+                                     chunks=(_BLOCK, len(columns)), dtype="f8")
+                m.attrs["columns"] = columns
                 g.create_dataset("notes", (0, 2), maxshape=(None, 2), chunks=(_BLOCK, 2),
                                  dtype=_TEXT)
                 g.create_dataset("iteration", (0,), maxshape=(None,), chunks=(_BLOCK,),
@@ -182,36 +187,37 @@ class StoreWriter:
         return cls(f)
 
     def append(self, law: str, iteration: int, signals: dict[str, np.ndarray] | None,
-               metric_rows: dict[str, np.ndarray], notes: tuple[str, str],
+               metric_row: np.ndarray, notes: tuple[str, str],
                next_input: np.ndarray | None) -> None:
         """Write trial ``iteration`` of ``law`` and commit it (see the module docstring).
 
-        ``signals`` (``FIELDS`` -> array) is None when the trial's signals are not kept.
+        ``signals`` (``FIELDS`` -> C-contiguous float64 array) is None when the trial's
+        signals are not kept; ``metric_row`` follows the ``columns`` of ``metrics``.
+        Signals go to the file as whole chunks (``H5Dwrite_chunk``: no copy, no cache).
         """
-        g = self._laws[law]
+        g = self._ds[law]
         row = iteration - 1
-        cap = g["max_abs_error"].shape[0]
-        if row >= cap:
-            for key in (*_METRIC_REF, *_METRIC_IN, "notes"):
-                g[key].resize(row - row % _BLOCK + _BLOCK, axis=0)
-        for key, value in metric_rows.items():
-            g[key][row] = value
-        g["notes"][row] = [s.encode()[: _TEXT.itemsize] for s in notes]
+        if row >= self._cap[law]:
+            self._cap[law] = row - row % _BLOCK + _BLOCK
+            for key in ("metrics", "notes"):
+                g[key].resize(self._cap[law], axis=0)
+        _write_row(g["metrics"], row, np.ascontiguousarray(metric_row, dtype=float))
+        if any(notes):
+            g["notes"][row] = [s.encode()[: _TEXT.itemsize] for s in notes]
         if signals is not None:
             m = self._n_kept[law]
-            g["iteration"].resize(m + 1, axis=0)
-            g["iteration"][m] = iteration
             for fld in FIELDS:
                 ds = g[fld]
                 ds.resize(m + 1, axis=0)
-                ds.write_direct(np.ascontiguousarray(signals[fld], dtype=float),
-                                dest_sel=np.s_[m])
+                ds.id.write_direct_chunk((m, 0, 0), _contiguous(signals[fld]))
+            g["iteration"].resize(m + 1, axis=0)
+            _write_row(g["iteration"], m, np.array([iteration], dtype=np.int64))
             self._n_kept[law] = m + 1
         if next_input is not None:
-            g["next_input"].write_direct(np.ascontiguousarray(next_input, dtype=float),
-                                         dest_sel=np.s_[iteration % 2])
+            g["next_input"].id.write_direct_chunk((iteration % 2, 0, 0),
+                                                  _contiguous(next_input))
         self._f.flush()
-        g["committed"][0] = iteration
+        _write_row(g["committed"], 0, np.array([iteration], dtype=np.int64))
         self._f.flush()
         self._committed[law] = iteration
 
@@ -221,7 +227,7 @@ class StoreWriter:
         if len(text) > _TEXT.itemsize:
             verdict = dict(verdict, reason=verdict["reason"][:500])
             text = json.dumps(verdict).encode()[: _TEXT.itemsize]
-        self._laws[law]["verdict"][0] = text
+        self._ds[law]["verdict"][0] = text
         self._f.flush()
 
     def close(self) -> None:
@@ -232,11 +238,26 @@ class StoreWriter:
         try:
             for name, g in self._laws.items():
                 k = self._committed[name]
-                if g["max_abs_error"].shape[0] != k:
-                    for key in (*_METRIC_REF, *_METRIC_IN, "notes"):
+                if g["metrics"].shape[0] != k:
+                    for key in ("metrics", "notes"):
                         g[key].resize(k, axis=0)
         finally:
             f.close()
+
+
+def _contiguous(a: np.ndarray) -> np.ndarray:
+    return a if a.dtype == np.float64 and a.flags.c_contiguous else np.ascontiguousarray(
+        a, dtype=np.float64)
+
+
+def _write_row(ds, row: int, values: np.ndarray) -> None:
+    """Write ``values`` into row ``row`` of the 1-D or 2-D dataset ``ds`` through the
+    low-level API (a tenth of the cost of ``ds[row] = values``)."""
+    h5py = _h5py()
+    space = ds.id.get_space()
+    count = (1, *ds.shape[1:])
+    space.select_hyperslab((row, *(0 for _ in ds.shape[1:])), count)
+    ds.id.write(h5py.h5s.create_simple(count), space, values.reshape(count))
 
 
 def _clear_status_flags(path: Path) -> None:
@@ -305,7 +326,10 @@ def read_progress(f, law: str) -> tuple[dict[str, np.ndarray], list[tuple[str, s
     """Metric arrays (complete trials), notes, the next input and the verdict of ``law``."""
     g = f[f"laws/{law}"]
     k = int(g["committed"][0])
-    arrays = {key: g[key][:k] for key in (*_METRIC_REF, *_METRIC_IN)}
+    table = g["metrics"][:k]
+    names = [c.split(":", 1)[0] for c in g["metrics"].attrs["columns"]]
+    arrays = {key: table[:, [i for i, n in enumerate(names) if n == key]]
+              for key in (*_METRIC_REF, *_METRIC_IN)}
     notes = [(a.decode(errors="replace"), b.decode(errors="replace"))
              for a, b in g["notes"][:k]]
     nxt = g["next_input"][k % 2] if k else None

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import io
 import platform
 from datetime import UTC, datetime
@@ -29,8 +30,8 @@ METRIC_HEADER = ["law", "iteration", "signal", "max_abs_error", "rms_error"]
 INPUT_HEADER = ["law", "iteration", "input", "peak_abs", "start_abs", "rms"]
 
 
-def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages that determine the results."""
+@functools.cache
+def _versions() -> tuple[tuple[str, str], ...]:
     out = {"python": platform.python_version()}
     for name in ("ilc-cosim", "numpy", "casadi", "fmpy", "control", "scipy", "matplotlib",
                  "h5py"):
@@ -38,7 +39,13 @@ def package_versions() -> dict[str, str]:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
-    return out
+    return tuple(out.items())
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages that determine the results (looked up once
+    per process)."""
+    return dict(_versions())
 
 
 def jsonable(obj: Any) -> Any:

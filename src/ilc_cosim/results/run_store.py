@@ -220,15 +220,11 @@ class RunStore:
         t0 = time.perf_counter()
         keep = self._header.config.output.keeps(trial.iteration, last)
         signals = {f: getattr(trial, f) for f in h5store.FIELDS} if keep else None
-        rows = {
-            "max_abs_error": np.fromiter(metrics.max_abs_error.values(), float),
-            "rms_error": np.fromiter(metrics.rms_error.values(), float),
-            "peak_abs": np.fromiter(metrics.peak_input.values(), float),
-            "start_abs": np.fromiter(metrics.start_input.values(), float),
-            "rms_input": np.fromiter(metrics.rms_input.values(), float),
-        }
+        row = np.fromiter((v for d in (metrics.max_abs_error, metrics.rms_error,
+                                       metrics.peak_input, metrics.start_input,
+                                       metrics.rms_input) for v in d.values()), float)
         notes = (metrics.nonfinite or "", metrics.failure or "")
-        self._writer.append(law, trial.iteration, signals, rows, notes, next_input)
+        self._writer.append(law, trial.iteration, signals, row, notes, next_input)
         self.write_seconds += time.perf_counter() - t0
 
     def warnings(self, messages) -> None:
