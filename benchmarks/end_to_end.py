@@ -67,6 +67,12 @@ if hasattr(rs, "RunStore"):
     t2 = time.perf_counter()
     T["trials"] = (t1 - t0) - store.write_seconds
     T["writing"] = store.write_seconds + (t2 - t1)
+    T["trials: per trial"] = T["trials"] / 60
+    T["writing: per trial, run waits (hand-over)"] = store.write_seconds / 60
+    T["writing: share of a trial (run waits)"] = store.write_seconds / T["trials"]
+    busy = getattr(store, "writer_seconds", store.write_seconds)
+    T["writing: per trial, writer busy (overlapped)"] = busy / 60
+    T["writing: share of a trial (writer busy)"] = busy / T["trials"]
 else:
     t0 = time.perf_counter(); result = run_experiment(cfg, quiet=True)
     T["trials"] = time.perf_counter() - t0
@@ -139,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()[0]
     width = max(map(len, figures))
     for key, value in figures.items():
-        print(f"{key:<{width}}  {value:8.3f} s")
+        unit = "" if "share" in key else " s"
+        print(f"{key:<{width}}  {value:8.4f}{unit}")
     print(f"(load average during the run: {load:.2f} on {os.cpu_count()} cores)")
     if args.json:
         Path(args.json).write_text(json.dumps({"figures": figures, "load": load}, indent=2))

@@ -31,13 +31,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else Path("runs") / cfg.name
         store = None
     if args.iterations is not None or args.store:
-        from ilc_cosim.config import experiment_to_dict, parse_experiment
+        import dataclasses
 
-        data = experiment_to_dict(cfg)
-        data["iterations"] = args.iterations if args.iterations is not None else cfg.iterations
-        if args.store:
-            data["output"] = {"store": args.store}
-        cfg = parse_experiment(data, cfg.source)
+        from ilc_cosim.config import OutputConfig
+
+        cfg = dataclasses.replace(
+            cfg, iterations=cfg.iterations if args.iterations is None else args.iterations,
+            output=OutputConfig(args.store) if args.store else cfg.output)
     with store or RunStore(out, overwrite=args.overwrite) as sink:  # refuses before running
         progress = sink.progress(cfg) if args.resume else None
         from ilc_cosim.master.experiment import run_experiment

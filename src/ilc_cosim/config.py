@@ -30,7 +30,6 @@ __all__ = [
     "check_keys",
     "parse_experiment",
     "paper_experiment",
-    "experiment_to_dict",
     "PAPER_TOML",
 ]
 
@@ -534,44 +533,3 @@ def paper_experiment() -> ExperimentConfig:
     """The paper's experiment (two laws, 30 iterations, through the 3R FMU)."""
     return parse_experiment(tomllib.loads(paper_toml_text()), f"ilc_cosim/data/{PAPER_TOML}")
 
-
-def experiment_to_dict(cfg: ExperimentConfig) -> dict[str, Any]:
-    """The TOML-shaped document of ``cfg``: ``parse_experiment(experiment_to_dict(cfg))``
-    rebuilds an equal configuration (floats survive JSON exactly), so a run directory
-    can hold the experiment it ran (``run.json``, key ``experiment``) and be resumed."""
-    p = cfg.plant
-    plant: dict[str, Any] = {
-        "backend": p.backend, "fmi_version": p.fmi_version, "n_substeps": p.n_substeps,
-        "inputs": list(p.inputs), "outputs": list(p.outputs),
-        "velocities": list(p.velocities), "monitor": list(p.monitor),
-        "parameters": dict(p.parameters), "start": dict(p.start),
-        "align_start": p.align_start, "start_variables": list(p.start_variables),
-        "isolated": p.isolated, "timeout": p.timeout,
-    }
-    plant.update({"model": p.model} if p.model is not None
-                 else {"fmu": str(Path(p.fmu).resolve())})
-    reference: dict[str, Any] = {"constants": dict(cfg.reference.constants)}
-    if cfg.reference.csv_path is not None:
-        reference["csv"] = str(Path(cfg.reference.csv_path).resolve())
-    else:
-        reference["signals"] = dict(cfg.reference.expressions)
-    laws = []
-    for law in cfg.laws:
-        kind = next(k for k, (cls, _) in _LAW_GAINS.items() if isinstance(law.gains, cls))
-        table: dict[str, Any] = {"name": law.name, "type": kind, "mode": law.mode,
-                                 "lead": law.lead, "forgetting": law.forgetting}
-        table.update({k: list(getattr(law.gains, k)) for k in _LAW_GAINS[kind][1]})
-        if law.q_filter is not None:
-            table["q_filter"] = {"cutoff": law.q_filter.cutoff, "order": law.q_filter.order}
-        if law.input_limit is not None:
-            table["input_limit"] = list(law.input_limit)
-        laws.append(table)
-    stop: dict[str, Any] = {"divergence_factor": cfg.stop.divergence_factor}
-    if cfg.stop.tolerance is not None:
-        stop["tolerance"] = cfg.stop.tolerance
-    return {
-        "name": cfg.name, "description": cfg.description, "iterations": cfg.iterations,
-        "plant": plant, "trial": {"duration": cfg.trial.duration, "step": cfg.trial.step},
-        "reference": reference, "laws": laws, "stop": stop,
-        "output": {"store": cfg.output.store},
-    }

@@ -16,10 +16,12 @@ from ilc_cosim.model import load_builtin_model
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])
-def test_two_builds_are_byte_identical(tmp_path: Path, fmi_version: int) -> None:
-    model = load_builtin_model("robot3r")
-    a = export_fmu(model, tmp_path / "a" / "R.fmu", fmi_version=fmi_version)
-    b = export_fmu(model, tmp_path / "b" / "R.fmu", fmi_version=fmi_version)
+def test_two_builds_are_byte_identical(build_robot3r_fmu, tmp_path: Path,
+                                       fmi_version: int) -> None:
+    """The session's build (another temporary directory, earlier) and a new one."""
+    a = build_robot3r_fmu(fmi_version)
+    b = export_fmu(load_builtin_model("robot3r"), tmp_path / "b" / "R.fmu",
+                   fmi_version=fmi_version)
     assert a.read_bytes() == b.read_bytes()
     with zipfile.ZipFile(a) as zf:
         infos = zf.infolist()
@@ -36,8 +38,6 @@ def test_two_builds_are_byte_identical(tmp_path: Path, fmi_version: int) -> None
     assert b".debug_info" not in binary
 
 
-def test_a_different_parameter_default_gives_a_different_fmu(tmp_path: Path) -> None:
-    model = load_builtin_model("robot3r")
-    a = export_fmu(model, tmp_path / "a.fmu", n_substeps=1)
-    b = export_fmu(model, tmp_path / "b.fmu", n_substeps=2)
+def test_a_different_option_gives_a_different_fmu(build_robot3r_fmu) -> None:
+    a, b = build_robot3r_fmu(2, 1), build_robot3r_fmu(2, 2)
     assert hashlib.sha256(a.read_bytes()).digest() != hashlib.sha256(b.read_bytes()).digest()

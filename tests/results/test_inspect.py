@@ -114,3 +114,13 @@ def test_plot_writes_the_figure_and_refuses_a_trial_not_stored(runs, tmp_path, c
     assert main(["plot", str(runs[1]), "--iteration", "1", "--signal", "nope",
                  "--out", str(tmp_path / "y.png")]) == 2
     assert "no signal 'nope'" in capsys.readouterr().err
+
+
+def test_show_says_when_a_run_is_being_written(runs, capsys) -> None:
+    from ilc_cosim.results.run_store import RunStore
+
+    with RunStore(runs[0], resume=True):  # holds the run's lock, as a live writer does
+        assert summarize_run(runs[0]).being_written
+        assert main(["show", str(runs[0])]) == 0
+        assert "(being written now)" in capsys.readouterr().out
+    assert not summarize_run(runs[0]).being_written

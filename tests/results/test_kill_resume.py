@@ -113,3 +113,20 @@ def test_resume_of_a_finished_run_extends_it(tmp_path: Path, iterations: int) ->
                  "--no-analysis", "--quiet"]) == 0
     run = load_run(out)
     assert run.complete_trials("pd") == 5 and run.info["config"]["iterations"] == 5
+
+
+def test_cli_store_option_keeps_the_trials_it_says(tmp_path: Path, capsys) -> None:
+    toml = tmp_path / "small.toml"
+    toml.write_text(SMALL.replace(f"iterations = {ITERATIONS}", "iterations = 7"))
+    out = tmp_path / "run"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InitialConditionWarning)
+        assert main(["run", str(toml), "--out", str(out), "--store", "every:3",
+                     "--no-report", "--no-analysis", "--quiet"]) == 0
+    run = load_run(out)
+    assert run.kept_iterations("pd") == [1, 3, 6, 7]
+    assert run.info["store"]["policy"] == "every:3"
+    assert main(["run", str(toml), "--out", str(tmp_path / "bad"), "--store", "every:x",
+                 "--no-report", "--no-analysis", "--quiet"]) == 2
+    assert "output.store" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

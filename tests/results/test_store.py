@@ -172,3 +172,21 @@ def test_store_file_is_plain_hdf5_with_named_signals(tmp_path) -> None:
         assert f["laws/p/metrics"].shape == (2, 5)
         assert f["laws/p/metrics"][1, 0] == load_run(tmp_path / "run").curve("p", "y")[1]
         assert f["laws/p/committed"][0] == 2
+
+
+def test_run_json_holds_the_experiment_exactly() -> None:
+    """What --resume rebuilds from run.json equals the configuration that ran."""
+    import tomllib
+
+    from ilc_cosim.config import parse_experiment
+    from ilc_cosim.results.run_files import experiment_to_dict
+
+    text = (paper_toml_text().replace("divergence_factor = 100.0",
+                                      "divergence_factor = 100.0\ntolerance = 1e-3")
+            .replace('kd = [250.0, 80.0, 15.0]\n', 'kd = [250.0, 80.0, 15.0]\nforgetting = 0.1\n'
+                     'input_limit = [900.0, 400.0, 0.1]\nq_filter = { cutoff = 4.5, order = 3 }\n')
+            .replace('store = "all"', 'store = "every:3"'))
+    cfg = parse_experiment(tomllib.loads(text), "x.toml")
+    back = parse_experiment(json.loads(json.dumps(experiment_to_dict(cfg))), "x.toml")
+    assert back == cfg
+    assert back.laws[0].q_filter.order == 3 and back.output.store == "every:3"

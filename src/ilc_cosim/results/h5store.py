@@ -127,7 +127,7 @@ class StoreWriter:
         n_samples = len(t)
         columns = [f"{k}:{n}" for k in _METRIC_REF for n in layout.reference_names] + [
             f"{k}:{n}" for k in _METRIC_IN for n in layout.input_names]
-        with h5py.File(tmp, "w", libver="latest") as f:
+        with h5py.File(tmp, "w", libver="latest", locking="best-effort") as f:
             f.attrs["format"] = FORMAT
             for key in ("output_names", "input_names", "reference_names"):
                 f.attrs[key] = list(getattr(layout, key))
@@ -167,7 +167,7 @@ class StoreWriter:
         h5py = _h5py()
         try:
             _clear_status_flags(path)
-            f = h5py.File(path, "a", libver="latest")
+            f = h5py.File(path, "a", libver="latest", locking="best-effort")
         except OSError as exc:
             raise ConfigError(f"{path}: cannot open the run store to write: {exc}") from None
         if f.attrs.get("format") != FORMAT:

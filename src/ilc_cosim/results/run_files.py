@@ -15,15 +15,16 @@ import io
 import platform
 from datetime import UTC, datetime
 from importlib import metadata
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ilc_cosim.config import experiment_to_dict
+from ilc_cosim.config import ExperimentConfig
 from ilc_cosim.master.sink import RunHeader
 
 __all__ = ["RUN_FORMAT", "package_versions", "run_json", "metrics_csv", "inputs_csv",
-           "jsonable"]
+           "jsonable", "experiment_to_dict"]
 
 RUN_FORMAT = "ilc-cosim-run/2"
 METRIC_HEADER = ["law", "iteration", "signal", "max_abs_error", "rms_error"]
@@ -63,10 +64,14 @@ def jsonable(obj: Any) -> Any:
     return obj
 
 
+def _law_type(law) -> str:
+    return "self_learning" if type(law.gains).__name__ == "SelfLearningGains" else "pd"
+
+
 def _law_json(law, verdict) -> dict:
     return {
         "name": law.name,
-        "type": "self_learning" if type(law.gains).__name__ == "SelfLearningGains" else "pd",
+        "type": _law_type(law),
         "mode": law.mode,
         "gains": jsonable(law.gains),
         "lead": law.lead,
@@ -163,3 +168,46 @@ def inputs_csv(laws: dict[str, dict[str, np.ndarray]], names: list[str]) -> str:
                              repr(float(a["start_abs"][i, j])),
                              repr(float(a["rms_input"][i, j]))])
     return _csv(rows, INPUT_HEADER)
+
+
+def experiment_to_dict(cfg: ExperimentConfig) -> dict[str, Any]:
+    """The TOML-shaped document of ``cfg``: ``parse_experiment(experiment_to_dict(cfg))``
+    rebuilds an equal configuration (floats survive JSON exactly; paths are made
+    absolute), so a run directory holds the experiment it ran (``run.json``, key
+    ``experiment``) and can be resumed."""
+    p = cfg.plant
+    plant: dict[str, Any] = {
+        "backend": p.backend, "fmi_version": p.fmi_version, "n_substeps": p.n_substeps,
+        "inputs": list(p.inputs), "outputs": list(p.outputs),
+        "velocities": list(p.velocities), "monitor": list(p.monitor),
+        "parameters": dict(p.parameters), "start": dict(p.start),
+        "align_start": p.align_start, "start_variables": list(p.start_variables),
+        "isolated": p.isolated, "timeout": p.timeout,
+    }
+    plant.update({"model": p.model} if p.model is not None
+                 else {"fmu": str(Path(p.fmu).resolve())})
+    reference: dict[str, Any] = {"constants": dict(cfg.reference.constants)}
+    if cfg.reference.csv_path is not None:
+        reference["csv"] = str(Path(cfg.reference.csv_path).resolve())
+    else:
+        reference["signals"] = dict(cfg.reference.expressions)
+    laws = []
+    for law in cfg.laws:
+        table: dict[str, Any] = {"name": law.name, "type": _law_type(law), "mode": law.mode,
+                                 "lead": law.lead, "forgetting": law.forgetting}
+        table.update({f.name: list(getattr(law.gains, f.name))
+                      for f in dataclasses.fields(law.gains)})
+        if law.q_filter is not None:
+            table["q_filter"] = {"cutoff": law.q_filter.cutoff, "order": law.q_filter.order}
+        if law.input_limit is not None:
+            table["input_limit"] = list(law.input_limit)
+        laws.append(table)
+    stop: dict[str, Any] = {"divergence_factor": cfg.stop.divergence_factor}
+    if cfg.stop.tolerance is not None:
+        stop["tolerance"] = cfg.stop.tolerance
+    return {
+        "name": cfg.name, "description": cfg.description, "iterations": cfg.iterations,
+        "plant": plant, "trial": {"duration": cfg.trial.duration, "step": cfg.trial.step},
+        "reference": reference, "laws": laws, "stop": stop,
+        "output": {"store": cfg.output.store},
+    }
