@@ -68,11 +68,8 @@ if hasattr(rs, "RunStore"):
     T["trials"] = (t1 - t0) - store.write_seconds
     T["writing"] = store.write_seconds + (t2 - t1)
     T["trials: per trial"] = T["trials"] / 60
-    T["writing: per trial, run waits (hand-over)"] = store.write_seconds / 60
-    T["writing: share of a trial (run waits)"] = store.write_seconds / T["trials"]
-    busy = getattr(store, "writer_seconds", store.write_seconds)
-    T["writing: per trial, writer busy (overlapped)"] = busy / 60
-    T["writing: share of a trial (writer busy)"] = busy / T["trials"]
+    T["writing: per trial (run.h5 append + commit)"] = store.write_seconds / 60
+    T["writing: share of a trial"] = store.write_seconds / T["trials"]
 else:
     t0 = time.perf_counter(); result = run_experiment(cfg, quiet=True)
     T["trials"] = time.perf_counter() - t0

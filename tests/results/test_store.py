@@ -128,7 +128,7 @@ def test_incomplete_trials_are_ignored_on_read_and_trimmed_on_resume(tmp_path) -
     h5py = pytest.importorskip("h5py")
     with h5py.File(out / "run.h5", "a") as f:  # un-commit trial 3 of both laws
         for law in ("p", "fast"):
-            f[f"laws/{law}/committed"][0] = 2
+            f[f"laws/{law}/committed"][:] = [2, 2]  # trials, signal rows
             f[f"laws/{law}/verdict"][0] = b""
             f[f"laws/{law}/y"][2] = -1.0  # what a torn write could leave
     info = json.loads((out / "run.json").read_text())
@@ -171,7 +171,7 @@ def test_store_file_is_plain_hdf5_with_named_signals(tmp_path) -> None:
             "max_abs_error:y", "rms_error:y", "peak_abs:u", "start_abs:u", "rms_input:u"]
         assert f["laws/p/metrics"].shape == (2, 5)
         assert f["laws/p/metrics"][1, 0] == load_run(tmp_path / "run").curve("p", "y")[1]
-        assert f["laws/p/committed"][0] == 2
+        assert list(f["laws/p/committed"]) == [2, 2]
 
 
 def test_run_json_holds_the_experiment_exactly() -> None:

@@ -8,18 +8,20 @@ one chunk per field, and readers load one trial or one signal without the rest.
 Layout (``(n_samples, n_signals)`` per trial, as everywhere in ilc-cosim)::
 
     /t, /r, /rd                       time grid (s) and reference (values, rates)
-    /laws/<law>/committed   (1,)      number of complete trials: the commit point
+    /laws/<law>/committed   (2,)      complete trials and stored signal rows: the commit
     /laws/<law>/metrics     (capacity, 2 n_ref + 3 n_in)  one row per trial: max_abs_error
                             and rms_error per reference signal, peak_abs, start_abs and
                             rms_input per input (attribute ``columns`` names them)
     /laws/<law>/notes       (capacity, 2)         nonfinite, failure (UTF-8, "" = none)
-    /laws/<law>/iteration   (n_kept,)             trial number of each kept signal row
-    /laws/<law>/y, u, u_ff, e, de, kp, kd  (n_kept, n_samples, n_signals)  chunk = 1 trial
+    /laws/<law>/iteration   (rows,)               trial number of each stored signal row
+    /laws/<law>/y, u, u_ff, e, de, kp, kd  (rows, n_samples, n_signals)  chunk = 1 trial
     /laws/<law>/next_input  (2, n_samples, n_in)  stored input of the next trial (slot k % 2)
     /laws/<law>/verdict     (1,)                  JSON of the verdict once the law ended
 
-Rows of the metric datasets beyond ``committed`` and signal rows whose ``iteration``
-exceeds it are incomplete and ignored by every reader. Names of the signals are
+While a run is written, the datasets grow in blocks of rows, so they may have more rows
+than ``committed`` says: metric rows past ``committed[0]`` and signal rows past
+``committed[1]`` (their ``iteration`` is 0, or a trial not yet committed) are ignored by
+every reader and trimmed when the run is closed or resumed. Names of the signals are
 attributes of the root (``output_names``, ``input_names``, ``reference_names``).
 
 **Crash safety.** The file is written in HDF5's single-writer/multiple-reader (SWMR)
@@ -55,6 +57,7 @@ _METRIC_REF = ("max_abs_error", "rms_error")
 _METRIC_IN = ("peak_abs", "start_abs", "rms_input")
 _TEXT = np.dtype("S1024")
 _BLOCK = 64  # metric rows added at a time (one chunk)
+_ROWS = 16  # signal rows added at a time (a resize costs ~20 us per dataset)
 
 
 def _h5py():
@@ -86,6 +89,11 @@ def committed(f, law: str) -> int:
     return int(f[f"laws/{law}/committed"][0])
 
 
+def _rows(g) -> int:
+    """Committed signal rows of a law's group."""
+    return int(g["committed"][1])
+
+
 @dataclass(frozen=True)
 class StoreLayout:
     """Sizes and names of a store: what :meth:`StoreWriter.create` needs besides data."""
@@ -112,9 +120,10 @@ class StoreWriter:
         self._laws = {name: f[f"laws/{name}"] for name in f["laws"]}
         # dataset handles looked up once (an h5py path lookup costs ~0.1 ms)
         self._ds = {name: {key: g[key] for key in g} for name, g in self._laws.items()}
-        self._n_kept = {name: int(g["iteration"].shape[0]) for name, g in self._laws.items()}
+        self._n_kept = {name: _rows(g) for name, g in self._laws.items()}
         self._committed = {name: int(g["committed"][0]) for name, g in self._laws.items()}
         self._cap = {name: int(g["metrics"].shape[0]) for name, g in self._laws.items()}
+        self._rows_cap = {name: int(g["iteration"].shape[0]) for name, g in self._laws.items()}
         f.swmr_mode = True
 
     @classmethod
@@ -137,7 +146,7 @@ class StoreWriter:
             n_in = len(layout.input_names)
             for name in layout.laws:
                 g = f.create_group(f"laws/{name}")
-                g.create_dataset("committed", data=np.zeros(1, dtype=np.int64))
+                g.create_dataset("committed", data=np.zeros(2, dtype=np.int64))
                 m = g.create_dataset("metrics", (0, len(columns)), maxshape=(None, len(columns)),
                                      chunks=(_BLOCK, len(columns)), dtype="f8")
                 m.attrs["columns"] = columns
@@ -176,14 +185,14 @@ class StoreWriter:
                               f"{f.attrs.get('format')!r}, expected {FORMAT!r})")
         for name in f["laws"]:
             g = f[f"laws/{name}"]
-            k = int(g["committed"][0])
-            its = g["iteration"][:]
-            keep = int(np.searchsorted(its, k, side="right"))
-            if keep and (drop_last_kept or {}).get(name) and its[keep - 1] == k:
+            k, keep = (int(v) for v in g["committed"][:])
+            if keep and (drop_last_kept or {}).get(name) and g["iteration"][keep - 1] == k:
                 keep -= 1
-            if keep != len(its):
+            if keep != g["iteration"].shape[0]:
                 for key in ("iteration", *FIELDS):
                     g[key].resize(keep, axis=0)
+            g["committed"][:] = [k, keep]
+        f.flush()
         return cls(f)
 
     def append(self, law: str, iteration: int, signals: dict[str, np.ndarray] | None,
@@ -206,18 +215,20 @@ class StoreWriter:
             g["notes"][row] = [s.encode()[: _TEXT.itemsize] for s in notes]
         if signals is not None:
             m = self._n_kept[law]
+            if m >= self._rows_cap[law]:
+                self._rows_cap[law] = m + _ROWS
+                for key in ("iteration", *FIELDS):
+                    g[key].resize(self._rows_cap[law], axis=0)
             for fld in FIELDS:
-                ds = g[fld]
-                ds.resize(m + 1, axis=0)
-                ds.id.write_direct_chunk((m, 0, 0), _contiguous(signals[fld]))
-            g["iteration"].resize(m + 1, axis=0)
+                g[fld].id.write_direct_chunk((m, 0, 0), _contiguous(signals[fld]))
             _write_row(g["iteration"], m, np.array([iteration], dtype=np.int64))
             self._n_kept[law] = m + 1
         if next_input is not None:
             g["next_input"].id.write_direct_chunk((iteration % 2, 0, 0),
                                                   _contiguous(next_input))
         self._f.flush()
-        _write_row(g["committed"], 0, np.array([iteration], dtype=np.int64))
+        g["committed"].id.write(h5py_all(), h5py_all(),
+                                np.array([iteration, self._n_kept[law]], dtype=np.int64))
         self._f.flush()
         self._committed[law] = iteration
 
@@ -231,18 +242,24 @@ class StoreWriter:
         self._f.flush()
 
     def close(self) -> None:
-        """Trim the metric datasets to the complete trials and close the file."""
+        """Trim the datasets to the complete trials and close the file."""
         if self._f is None:
             return
         f, self._f = self._f, None
         try:
             for name, g in self._laws.items():
-                k = self._committed[name]
-                if g["metrics"].shape[0] != k:
-                    for key in ("metrics", "notes"):
-                        g[key].resize(k, axis=0)
+                for keys, n in ((("metrics", "notes"), self._committed[name]),
+                                (("iteration", *FIELDS), self._n_kept[name])):
+                    if g[keys[0]].shape[0] != n:
+                        for key in keys:
+                            g[key].resize(n, axis=0)
         finally:
             f.close()
+
+
+def h5py_all():
+    """The HDF5 selection "all" (``H5S_ALL``) for low-level reads and writes."""
+    return _h5py().h5s.ALL
 
 
 def _contiguous(a: np.ndarray) -> np.ndarray:
@@ -341,8 +358,7 @@ def read_progress(f, law: str) -> tuple[dict[str, np.ndarray], list[tuple[str, s
 def kept_iterations(f, law: str) -> np.ndarray:
     """Trial numbers whose full signals are stored (complete trials only)."""
     g = f[f"laws/{law}"]
-    its = g["iteration"][:]
-    return its[: int(np.searchsorted(its, int(g["committed"][0]), side="right"))]
+    return g["iteration"][: _rows(g)]
 
 
 def read_trial(f, law: str, iteration: int) -> dict[str, np.ndarray]:

@@ -13,9 +13,7 @@ A run directory holds:
 
 **How a crash leaves it.** ``run.json`` is written (atomically) before the first trial,
 with ``"status": "running"``, and rewritten when a law ends or a warning is raised;
-every trial is committed to ``run.h5`` as it ends (written by a background thread while
-the next trial runs; a trial still queued when the process dies is not committed, as
-if it had died a moment earlier). A writer killed at any moment leaves
+every trial is committed to ``run.h5`` as it ends. A writer killed at any moment leaves
 every complete trial readable (``load_run`` reads the metrics from ``run.h5`` when the
 tables were not written yet) and the run resumable (:func:`resume_run`,
 ``ilc-cosim run --resume DIR``); ``metrics.csv`` and ``inputs.csv`` are written when the
@@ -46,7 +44,6 @@ from ilc_cosim.master.metrics import TrialMetrics
 from ilc_cosim.master.sink import LawProgress, RunHeader
 from ilc_cosim.master.trial import TrialResult
 from ilc_cosim.results import h5store
-from ilc_cosim.results.background import BackgroundWriter
 from ilc_cosim.results.run_data import RunData, load_run
 from ilc_cosim.results.run_files import (
     RUN_FORMAT,
@@ -113,10 +110,7 @@ class RunStore:
 
     Use as a context manager around the run: on leaving, the store is closed, and the
     tables are written if every law ended (``"status": "complete"``), else run.json says
-    ``"interrupted"``. The HDF5 writes run in a background thread
-    (:mod:`ilc_cosim.results.background`), overlapping with the next trial:
-    ``write_seconds`` is the time the run waited for the store (handing each trial over),
-    ``writer_seconds`` the time the thread spent writing (known after closing).
+    ``"interrupted"``. ``write_seconds`` is the time spent writing trials.
 
     Raises
     ------
@@ -129,8 +123,7 @@ class RunStore:
                  resume: bool = False) -> None:
         self.path = Path(directory).resolve()
         self.write_seconds = 0.0
-        self._writer: BackgroundWriter | None = None
-        self.writer_seconds = 0.0
+        self._writer: h5store.StoreWriter | None = None
         self._header: RunHeader | None = None
         self._verdicts: dict[str, Verdict] = {}
         self._warnings: list[str] = []
@@ -196,8 +189,8 @@ class RunStore:
             layout = h5store.StoreLayout(
                 tuple(law.name for law in header.config.laws), header.output_names,
                 tuple(header.config.plant.inputs), header.reference_names)
-            self._writer = BackgroundWriter(h5store.StoreWriter.create(
-                store, layout, header.t, header.r, header.rd))
+            self._writer = h5store.StoreWriter.create(store, layout, header.t, header.r,
+                                                      header.rd)
         else:
             self._check_same_run(header)
             cfg, drop = header.config, {}
@@ -206,7 +199,7 @@ class RunStore:
                 going_on = p.verdict is None or p.verdict.status == "iteration_limit"
                 drop[name] = bool(k) and going_on and k < cfg.iterations and (
                     not cfg.output.keeps(k, last=False))
-            self._writer = BackgroundWriter(h5store.StoreWriter.reopen(store, drop))
+            self._writer = h5store.StoreWriter.reopen(store, drop)
         self._write_info("running")
 
     def _check_same_run(self, header: RunHeader) -> None:
@@ -262,7 +255,6 @@ class RunStore:
             if self._writer is not None:
                 writer, self._writer = self._writer, None
                 writer.close()
-                self.writer_seconds = writer.busy_seconds
                 laws = [law.name for law in self._header.config.laws]
                 if all(name in self._verdicts for name in laws):
                     self._write_tables(laws)
