@@ -114,3 +114,27 @@ def test_resume_of_an_unknown_law_is_refused() -> None:
     with pytest.raises(ConfigError, match="no law named 'nope'"):
         run_experiment(_config(2), quiet=True, plant=ScalarDelayPlant(1.0),
                        resume={"nope": LawProgress((), None)})
+
+
+def test_memory_is_flat_only_the_last_trial_stays_alive() -> None:
+    """Without keep_trials the master holds no trial but each law's last: a sink that
+    only watches (weak references) sees every earlier trial freed."""
+    import gc
+    import weakref
+
+    refs: dict[str, list] = {}
+
+    class Watch(Recorder):
+        def trial(self, law, trial, metrics, next_input, last) -> None:
+            refs.setdefault(law, []).append(weakref.ref(trial))
+
+    result = run_experiment(_config(40), quiet=True, plant=ScalarDelayPlant(1.0),
+                            sink=Watch())
+    gc.collect()
+    for law, rs in refs.items():
+        alive = [r() for r in rs if r() is not None]
+        assert len(rs) == 40
+        assert alive == [result.law(law).last_trial]  # one trial, not forty
+    kept = run_experiment(_config(5), quiet=True, plant=ScalarDelayPlant(1.0),
+                          keep_trials=True)
+    assert [len(lr.trials) for lr in kept.laws] == [5, 5]

@@ -36,7 +36,7 @@ def small_toml(tmp_path: Path) -> Path:
 def _cli(toml: Path, out: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "ilc_cosim.cli", "run", str(toml), "--out", str(out),
-         "--no-report", "--quiet", *extra],
+         "--no-report", "--no-analysis", "--quiet", *extra],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
 

@@ -190,3 +190,19 @@ def test_run_json_holds_the_experiment_exactly() -> None:
     back = parse_experiment(json.loads(json.dumps(experiment_to_dict(cfg))), "x.toml")
     assert back == cfg
     assert back.laws[0].q_filter.order == 3 and back.output.store == "every:3"
+
+
+def test_a_run_that_died_before_its_run_json_is_replaced(tmp_path) -> None:
+    """Killed between creating the directory and writing run.json: no trial was run, so
+    the next run may use the directory (unless a live process still holds its lock)."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "run.lock").touch()
+    (out / ".run.h5.tmp").write_bytes(b"torn")
+    with RunStore(out, resume=False):  # holds the lock, as a live writer would
+        with pytest.raises(ConfigError, match="another process is writing"):
+            RunStore(out)
+    (out / ".run.h5.tmp").write_bytes(b"torn")
+    record_run(_tiny(2), out, plant=ScalarDelayPlant(1.0), quiet=True)
+    assert load_run(out).status == "complete"
+    assert not (out / ".run.h5.tmp").exists()

@@ -58,6 +58,8 @@ __all__ = ["RunStore", "record_run", "resume_run", "save_run", "load_run", "RunD
            "check_run_target", "package_versions", "is_being_written"]
 
 _LOCK = "run.lock"
+#: What a run directory holds before its first run.json: nothing of value (no trial yet)
+_STARTING = {_LOCK, h5store.STORE_FILE, f".{h5store.STORE_FILE}.tmp"}
 
 
 def _lock(directory: Path) -> int:
@@ -401,7 +403,8 @@ def check_run_target(target: Path, *, overwrite: bool) -> None:
         return
     if not target.is_dir():
         raise ConfigError(f"{target}: exists and is not a directory; choose another --out")
-    if not any(target.iterdir()):
+    names = {p.name for p in target.iterdir()}
+    if not names or names <= _STARTING:  # empty, or a run that died before its run.json
         return
     if not overwrite:
         raise ConfigError(
