@@ -43,12 +43,17 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+if TYPE_CHECKING:
+    import h5py
+
 from ilc_cosim.exceptions import ConfigError
 
-__all__ = ["FIELDS", "STORE_FILE", "StoreLayout", "StoreWriter", "open_store", "committed"]
+__all__ = ["FIELDS", "STORE_FILE", "StoreLayout", "StoreWriter", "open_store", "committed",
+           "read_progress", "kept_iterations", "read_trial", "read_column"]
 
 STORE_FILE = "run.h5"
 FORMAT = "ilc-cosim-store/1"
@@ -68,7 +73,7 @@ def _h5py():
     return h5py
 
 
-def open_store(path: str | Path):
+def open_store(path: str | Path) -> h5py.File:
     """Open ``run.h5`` for reading (SWMR read mode: works while it is being written and
     after its writer was killed).
 
@@ -84,7 +89,7 @@ def open_store(path: str | Path):
         raise ConfigError(f"{path}: cannot read the run store: {exc}") from None
 
 
-def committed(f, law: str) -> int:
+def committed(f: h5py.File, law: str) -> int:
     """Number of complete trials of ``law`` in the open store ``f``."""
     return int(f[f"laws/{law}/committed"][0])
 
@@ -115,7 +120,7 @@ class StoreWriter:
     Use :meth:`create` for a new run and :meth:`reopen` to continue one.
     """
 
-    def __init__(self, f) -> None:
+    def __init__(self, f: h5py.File) -> None:
         self._f = f
         self._laws = {name: f[f"laws/{name}"] for name in f["laws"]}
         # dataset handles looked up once (an h5py path lookup costs ~0.1 ms)
@@ -338,7 +343,7 @@ def _lookup3(data: bytes) -> int:
     return c
 
 
-def read_progress(f, law: str) -> tuple[dict[str, np.ndarray], list[tuple[str, str]],
+def read_progress(f: h5py.File, law: str) -> tuple[dict[str, np.ndarray], list[tuple[str, str]],
                                         np.ndarray | None, dict | None]:
     """Metric arrays (complete trials), notes, the next input and the verdict of ``law``."""
     g = f[f"laws/{law}"]
@@ -355,13 +360,13 @@ def read_progress(f, law: str) -> tuple[dict[str, np.ndarray], list[tuple[str, s
     return arrays, notes, nxt, verdict
 
 
-def kept_iterations(f, law: str) -> np.ndarray:
+def kept_iterations(f: h5py.File, law: str) -> np.ndarray:
     """Trial numbers whose full signals are stored (complete trials only)."""
     g = f[f"laws/{law}"]
     return g["iteration"][: _rows(g)]
 
 
-def read_trial(f, law: str, iteration: int) -> dict[str, np.ndarray]:
+def read_trial(f: h5py.File, law: str, iteration: int) -> dict[str, np.ndarray]:
     """The stored signals of one trial (``FIELDS`` -> array), reading nothing else.
 
     Raises
@@ -379,7 +384,7 @@ def read_trial(f, law: str, iteration: int) -> dict[str, np.ndarray]:
     return {fld: g[fld][row] for fld in FIELDS}
 
 
-def read_column(f, law: str, fld: str, column: int) -> tuple[np.ndarray, np.ndarray]:
+def read_column(f: h5py.File, law: str, fld: str, column: int) -> tuple[np.ndarray, np.ndarray]:
     """One signal column of every stored trial: ``(iterations, array (n_kept, n_samples))``."""
     its = kept_iterations(f, law)
     return its, f[f"laws/{law}/{fld}"][: len(its), :, column]
