@@ -14,7 +14,7 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from ilc_cosim.exceptions import FmuFailure, IlcError, RunInterrupted
+from ilc_cosim.exceptions import ConfigError, FmuFailure, IlcError, RunInterrupted
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_FMU, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
@@ -23,27 +23,40 @@ __all__ = ["main"]
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from ilc_cosim.master.experiment import run_experiment
-    from ilc_cosim.results.run_store import load_run, save_run
+    from ilc_cosim.results.run_store import RunStore
 
-    cfg = _with_analysis_options(_experiment(args.experiment), args)
-    if args.iterations is not None:
+    if args.resume:
+        if args.experiment or args.out or args.overwrite or args.store:
+            raise ConfigError("--resume RUN_DIR continues that run: give no experiment, "
+                              "--out, --overwrite or --store with it")
+        out = Path(args.resume)
+        store = RunStore(out, resume=True)
+        cfg = store.experiment()
+    else:
+        cfg = _with_analysis_options(_experiment(args.experiment), args)
+        out = Path(args.out) if args.out else Path("runs") / cfg.name
+        store = None
+    if args.iterations is not None or args.store:
         import dataclasses
 
-        cfg = dataclasses.replace(cfg, iterations=args.iterations)
-    out = Path(args.out) if args.out else Path("runs") / cfg.name
+        from ilc_cosim.config import OutputConfig
+
+        cfg = dataclasses.replace(
+            cfg, iterations=cfg.iterations if args.iterations is None else args.iterations,
+            output=OutputConfig(args.store) if args.store else cfg.output)
     report_dir = Path(args.report_dir) if args.report_dir else Path("reports") / cfg.name
-    _preflight(cfg, out, args.overwrite, () if args.no_report else (report_dir,))
+    if store is None:
+        _preflight(cfg, out, args.overwrite, () if args.no_report else (report_dir,))
     try:
-        result = run_experiment(cfg, quiet=args.quiet)
+        with store or RunStore(out, overwrite=args.overwrite) as sink:
+            progress = sink.progress(cfg) if args.resume else None
+            result = run_experiment(cfg, quiet=args.quiet, sink=sink, resume=progress)
     except RunInterrupted as stop:
-        if stop.result is None:
-            print("interrupted before any trial completed; nothing saved", file=sys.stderr)
-        else:
-            save_run(stop.result, out, overwrite=args.overwrite)
-            kept = ", ".join(f"{lr.law.name} {len(lr.trials)}" for lr in stop.result.laws)
-            print(f"interrupted: completed trials saved to {out} ({kept})", file=sys.stderr)
+        kept = "" if stop.result is None else " (" + ", ".join(
+            f"{lr.law.name} {len(lr.metrics)}" for lr in stop.result.laws) + ")"
+        print(f"interrupted: completed trials saved to {out}{kept}; continue with "
+              f"ilc-cosim run --resume {out}", file=sys.stderr)
         return EXIT_INTERRUPTED
-    save_run(result, out, overwrite=args.overwrite)
     print(f"run written to {out}")
     if not args.no_analysis:
         _analyze_into(cfg, out, result)
@@ -56,6 +69,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         _claim_into(cfg, out, args.quiet)
     if not args.no_report:
         from ilc_cosim.report import write_report
+        from ilc_cosim.results.run_data import load_run
 
         written = write_report(load_run(out), report_dir, formats=("html", "pdf"))
         for path in written:
@@ -124,32 +138,38 @@ def _analysis_options(p: argparse.ArgumentParser) -> None:
 def _analyze_into(cfg, out: Path, result=None) -> list:
     from ilc_cosim.analysis import analyze_experiment, format_table, write_analysis
 
-    along = None
-    if result is not None:  # self-learning laws: also along their first recorded trial
-        along = {lr.law.name: (lr.trials[0].e, lr.trials[0].de) for lr in result.laws
-                 if lr.trials}
+    along, predictions = None, None
+    if result is not None and cfg.plant.fmu is None:
+        from ilc_cosim.results.run_data import load_run
+
+        run = load_run(out)
+        # self-learning laws are also analysed along their first trial (always stored)
+        along = {}
+        for lr in result.laws:
+            if lr.metrics and 1 in run.kept_iterations(lr.law.name):
+                first = run.trial(lr.law.name, 1)
+                along[lr.law.name] = (first.e, first.de)
+        predictions = _predictions(cfg, result)
     reports = analyze_experiment(cfg, along=along) if cfg.plant.fmu is None else \
         analyze_experiment(cfg)
-    predictions = _predictions(cfg, result) if result is not None else None
     path = write_analysis(reports, out, predictions=predictions)
     print(format_table(reports))
     print(f"analysis written to {path}")
     return reports
 
 
-def _predictions(cfg, result) -> dict | None:
-    """Predicted input changes per law, from the run's first change (built-in models)."""
-    if cfg.plant.fmu is not None:
-        return None
+def _predictions(cfg, result) -> dict:
+    """Predicted input changes per law: the first change (one co-simulated trial)
+    propagated by the law's learning map over the trials the run made."""
     from ilc_cosim.analysis import linearise_experiment
-    from ilc_cosim.analysis.prediction import predicted_input_changes
+    from ilc_cosim.analysis.prediction import first_input_change, predicted_input_changes
 
     le = linearise_experiment(cfg)
     out = {}
     for lr in result.laws:
-        if len(lr.trials) < 2:
+        if len(lr.metrics) < 2:
             continue
-        first = lr.trials[1].u_ff - lr.trials[0].u_ff
+        first = first_input_change(cfg, lr.law)
         out[lr.law.name] = predicted_input_changes(le, lr.law, first,
                                                    len(lr.metrics)).tolist()
     return out
@@ -303,6 +323,54 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if result.missing or result.count("failed") else 0
 
 
+def _cmd_show(args: argparse.Namespace) -> int:
+    """``ilc-cosim show RUN_DIR``: what ran, verdicts, final errors, warnings."""
+    from ilc_cosim.results.inspect import format_summary, summarize_run
+
+    print(format_summary(summarize_run(args.run_dir)))
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    """``ilc-cosim compare RUN_A RUN_B [--out DIR]``: final errors side by side; with
+    ``--out`` also the error curves of both (comparison.png) and the table (CSV)."""
+    from ilc_cosim.results.inspect import compare_runs, format_comparison
+
+    comparison = compare_runs(args.run_a, args.run_b)
+    print(format_comparison(comparison))
+    if args.out:
+        from ilc_cosim.atomic import atomic_write_text
+        from ilc_cosim.report.inspect_figures import comparison_figure
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        rows = ["law_a,law_b,signal,unit,a_final_max_abs_error,b_final_max_abs_error,better"]
+        rows += [f"{r.law_a},{r.law_b},{r.signal},{r.unit},{r.a!r},{r.b!r},{r.better}"
+                 for r in comparison.rows]
+        atomic_write_text(out / "comparison.csv", "\n".join(rows) + "\n")
+        png = comparison_figure(comparison, args.run_a, args.run_b, out / "comparison.png")
+        print(f"comparison written to {out / 'comparison.csv'} and {png}")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    """``ilc-cosim plot RUN_DIR --iteration K --signal q1 [--out FILE]``."""
+    from ilc_cosim.report.inspect_figures import signal_figure
+    from ilc_cosim.results.run_data import load_run
+
+    run = load_run(args.run_dir)
+    out = Path(args.out) if args.out else Path(
+        f"{run.info['name']}_{args.field + '_' if args.field else ''}{args.signal}"
+        f"_it{args.iteration}.png")
+    try:
+        path = signal_figure(run, args.iteration, args.signal, out,
+                             laws=args.law or None, field=args.field)
+    except KeyError as exc:
+        raise ConfigError(str(exc).strip("\"'")) from None
+    print(f"figure written to {path}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ilc-cosim", description="Iterative learning control by co-simulation."
@@ -326,8 +394,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-report", action="store_true", help="skip report generation")
     run.add_argument("--no-analysis", action="store_true",
                      help="skip the convergence analysis (for an FMU: its identification)")
-    run.add_argument("--iterations", type=int, help="override the number of iterations")
+    run.add_argument("--iterations", type=int,
+                     help="override the number of iterations (with --resume: the new total)")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run")
+    run.add_argument("--resume", metavar="RUN_DIR",
+                     help="continue an interrupted or finished run from its last complete trial")
+    run.add_argument("--store", help='which trials keep full signals: "all", "every:N", '
+                     '"milestones" (overrides [output] store)')
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--claim", action="store_true",
                      help="also judge the paper's claim (fixed vs self-learning law, three "
@@ -394,6 +467,26 @@ def _parser() -> argparse.ArgumentParser:
     baseline.add_argument("--atol", type=float, help="absolute tolerance, signal units")
     baseline.add_argument("--plot", help="check only: write baseline-vs-current PNG here")
     baseline.set_defaults(func=_cmd_baseline)
+
+    show = add_parser("show", help="what a run directory holds: verdicts, errors, warnings")
+    show.add_argument("run_dir")
+    show.set_defaults(func=_cmd_show)
+
+    compare = add_parser("compare", help="compare the final errors of two runs")
+    compare.add_argument("run_a")
+    compare.add_argument("run_b")
+    compare.add_argument("--out", help="write comparison.png and comparison.csv here")
+    compare.set_defaults(func=_cmd_compare)
+
+    plot = add_parser("plot", help="plot one signal of one trial of a run")
+    plot.add_argument("run_dir")
+    plot.add_argument("--iteration", type=int, required=True, help="trial number (1-based)")
+    plot.add_argument("--signal", required=True, help="output or input name, e.g. q1, tau1")
+    plot.add_argument("--field", choices=("y", "u", "u_ff", "e", "de", "kp", "kd"),
+                      help="recorded array (default: y for an output, u for an input)")
+    plot.add_argument("--law", action="append", help="only this law (repeatable)")
+    plot.add_argument("--out", help="PNG file (default: <name>_<signal>_it<K>.png)")
+    plot.set_defaults(func=_cmd_plot)
 
     sweep = add_parser("sweep", help="run a parameter sweep / Monte Carlo study")
     sweep.add_argument("sweep", help="sweep TOML file")

@@ -25,6 +25,7 @@ __all__ = [
     "PlantConfig",
     "TrialConfig",
     "StopConfig",
+    "OutputConfig",
     "ExperimentConfig",
     "load_experiment",
     "read_toml",
@@ -342,11 +343,50 @@ class AnalysisConfig:
         if self.eps is not None and not (isinstance(self.eps, (int, float)) and
                                          math.isfinite(self.eps) and self.eps > 0):
             raise ConfigError(f"analysis.eps: expected a number > 0, got {self.eps!r}")
+#: Iterations whose full signals ``store = "milestones"`` keeps (besides the last).
+MILESTONES = (1, 5, 10, 30)
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """What the run store keeps (``[output]`` in the experiment file).
+
+    Metrics of every trial are always kept; ``store`` says for which trials the full
+    signals (``y, u, u_ff, e, de, kp, kd``) are kept too.
+
+    Parameters
+    ----------
+    store : str
+        ``"all"`` (every trial, the default), ``"every:N"`` (trial 1, every N-th trial
+        and the last) or ``"milestones"`` (trials 1, 5, 10, 30 and the last).
+    """
+
+    store: str = "all"
+
+    def __post_init__(self) -> None:
+        s = self.store
+        ok = isinstance(s, str) and (s in ("all", "milestones") or (
+            s.startswith("every:") and s[6:].isdigit() and int(s[6:]) >= 1))
+        if not ok:
+            raise ConfigError(
+                f'output.store: expected "all", "milestones" or "every:N" (N an integer '
+                f">= 1), got {s!r}"
+            )
+
+    def keeps(self, iteration: int, last: bool) -> bool:
+        """Whether the full signals of trial ``iteration`` (1-based) are kept; ``last``:
+        it is the last trial of its law."""
+        if self.store == "all" or last or iteration == 1:
+            return True
+        if self.store == "milestones":
+            return iteration in MILESTONES
+        return iteration % int(self.store[6:]) == 0
 
 
 @dataclass(frozen=True)
 class ExperimentConfig:
-    """A whole ILC experiment: plant, trial, reference, laws, iterations, stop rules."""
+    """A whole ILC experiment: plant, trial, reference, laws, iterations, stop rules,
+    output (what the run store keeps)."""
 
     name: str
     plant: PlantConfig
@@ -358,6 +398,7 @@ class ExperimentConfig:
     description: str = ""
     source: str = "<python>"
     analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
 
     def __post_init__(self) -> None:
         if not self.name or not all(c.isalnum() or c in "-_" for c in self.name):
@@ -611,7 +652,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
         For unknown keys, wrong types or inconsistent values, naming ``source`` and key.
     """
     top = {"name", "description", "iterations", "plant", "trial", "reference", "laws", "stop",
-           "analysis"}
+           "analysis", "output"}
     check_keys(data, top, source)
     p = data.get("plant", {})
     w = f"{source}: plant"
@@ -666,6 +707,9 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
             divergence_factor=_value(s, "divergence_factor", float, f"{source}: stop", 100.0),
         )
         analysis = _parse_analysis(data.get("analysis", {}), f"{source}: analysis")
+        o = data.get("output", {})
+        check_keys(o, {"store"}, f"{source}: output")
+        output = OutputConfig(store=_value(o, "store", str, f"{source}: output", "all"))
     except ConfigError as exc:
         msg = str(exc)
         raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
@@ -700,6 +744,7 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
         stop=stop,
         source=source,
         analysis=analysis,
+        output=output,
     )
 
 

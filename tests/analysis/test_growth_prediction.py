@@ -85,7 +85,7 @@ def test_predicted_rate_matches_the_master_on_a_linear_plant(gamma: float, lead:
     trials = 220
     cfg = linear_config(law, duration=1.0, step=dt, iterations=trials,
                         expression="1 - cos(3*t)", divergence_factor=1e300)
-    result = run_experiment(cfg, quiet=True, plant=LinearPlant(a, b, c))
+    result = run_experiment(cfg, quiet=True, plant=LinearPlant(a, b, c), keep_trials=True)
     obs = _observed(result)
     lin = lti_trajectory(a, b, c, int(round(1.0 / dt)), dt)
     le = LinearisedExperiment(lin, None, 1, True, np.arange(lin.n_steps + 1) * dt, "lti")

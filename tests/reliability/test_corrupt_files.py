@@ -24,7 +24,8 @@ def saved_run(tmp_path_factory) -> Path:
     from ilc_cosim.results.run_store import save_run
 
     cfg = parse_experiment(tomllib.loads(small_paper_toml("casadi", iterations=2)), "<dict>")
-    return save_run(run_experiment(cfg, quiet=True), tmp_path_factory.mktemp("r") / "run")
+    return save_run(run_experiment(cfg, quiet=True, keep_trials=True),
+                    tmp_path_factory.mktemp("r") / "run")
 
 
 def _copy(run: Path, dest: Path) -> Path:
@@ -37,19 +38,21 @@ def _truncate(p: Path) -> None:
     p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
 
 
-def _flip_middle(p: Path) -> None:
+def _flip_head(p: Path) -> None:
+    """Flip the first 512 bytes: HDF5's superblock and root metadata, which carry
+    checksums. (Raw signal chunks carry none -- run.h5 writes them directly, for speed --
+    so a bit flipped inside a signal is not detected; see README, run store.)"""
     data = bytearray(p.read_bytes())
-    mid = len(data) // 2
-    data[mid:mid + 64] = bytes(b ^ 0xFF for b in data[mid:mid + 64])
+    data[:512] = bytes(b ^ 0xFF for b in data[:512])
     p.write_bytes(bytes(data))
 
 
 @pytest.mark.parametrize(("name", "damage"), [
-    ("signals.npz", _truncate), ("signals.npz", _flip_middle),
+    ("run.h5", _truncate), ("run.h5", _flip_head),
     ("run.json", _truncate), ("run.json", lambda p: p.write_bytes(b"\xff\xfe[1, 2]")),
     ("metrics.csv", lambda p: p.write_text("law,iteration\npd,x\n")),
     ("inputs.csv", _truncate),
-], ids=["npz-truncated", "npz-flipped", "json-truncated", "json-binary", "csv-bad",
+], ids=["h5-truncated", "h5-header-flipped", "json-truncated", "json-binary", "csv-bad",
         "csv-truncated"])
 def test_corrupt_run_file_is_one_line_naming_it(saved_run, tmp_path, capsys, name, damage):
     run = _copy(saved_run, tmp_path / "run")
@@ -109,10 +112,10 @@ def test_temp_files_of_live_writers_are_kept(tmp_path) -> None:
 @pytest.mark.parametrize("where", ["before", "after"])
 def test_debug_flag_adds_the_traceback(saved_run, tmp_path, capsys, where) -> None:
     run = _copy(saved_run, tmp_path / "run")
-    _truncate(run / "signals.npz")
+    _truncate(run / "run.h5")
     args = ["report", str(run), "--out", str(tmp_path / "rep"), "--format", "html"]
     argv = ["--debug", *args] if where == "before" else [*args, "--debug"]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "Traceback (most recent call last)" in err
-    assert err.strip().splitlines()[-1].startswith(f"error: {run / 'signals.npz'}: ")
+    assert err.strip().splitlines()[-1].startswith(f"error: {run / 'run.h5'}: ")

@@ -108,7 +108,7 @@ def test_fmu_calling_exit_is_an_fmu_failure_not_a_silent_success(misbehave_fmu, 
     assert "worker process died (exit code 0; the FMU called exit(0)?)" in line, line
     assert "trial 2" in line
     run = load_run(tmp_path / "run")  # the completed trial is kept
-    assert run.signals()["pd0__y"].shape[0] == 2
+    assert run.complete_trials("pd0") == 2 and run.trial("pd0", 2).y.shape[0] > 0
 
 
 def test_leaking_fmu_is_stopped_by_the_worker_memory_limit(misbehave_fmu) -> None:
@@ -159,7 +159,7 @@ def test_ctrl_c_between_steps_keeps_the_completed_trials(misbehave_fmu) -> None:
     with pytest.raises(RunInterrupted) as info:
         run_experiment(cfg, quiet=True, plant=_StopAt(trial=3))
     result = info.value.result
-    assert [len(lr.trials) for lr in result.laws] == [2]  # law 2 never started
+    assert [len(lr.metrics) for lr in result.laws] == [2]  # law 2 never started
     v = result.laws[0].verdict
     assert v.status == "interrupted" and v.iterations == 2 and "trial 3" in v.reason
 
@@ -177,10 +177,11 @@ def test_ctrl_c_during_an_isolated_hang_saves_and_exits_130(misbehave_fmu, tmp_p
     err = err.decode()
     assert proc.returncode == 130, err
     (line,) = _own_lines(err)
-    assert line == f"interrupted: completed trials saved to {tmp_path / 'run'} (pd0 2)", line
-    run = load_run(tmp_path / "run")
-    assert run.info["laws"][0]["verdict"]["status"] == "interrupted"
-    assert run.signals()["pd0__y"].shape[0] == 2
+    out = tmp_path / "run"
+    assert line == (f"interrupted: completed trials saved to {out.resolve()} (pd0 2); "
+                    f"continue with ilc-cosim run --resume {out.resolve()}"), line
+    run = load_run(out)  # the run store keeps the completed trials; a resume continues
+    assert run.status == "interrupted" and run.complete_trials("pd0") == 2
     assert workers and not _wait_gone(workers, 10)  # the worker and the resource tracker
 
 
@@ -207,8 +208,7 @@ def test_ctrl_c_in_process_saves_and_exits_130(misbehave_fmu, tmp_path) -> None:
     last = err.decode().replace("\r", "\n").strip().splitlines()[-1]
     assert last.startswith(f"interrupted: completed trials saved to {tmp_path / 'run'}"), last
     run = load_run(tmp_path / "run")
-    law = run.info["laws"][0]
-    assert law["verdict"]["status"] == "interrupted" and law["verdict"]["iterations"] >= 1
+    assert run.status == "interrupted" and run.complete_trials(run.law_names[0]) >= 1
 
 
 def test_killed_master_takes_its_hung_worker_and_folder_along(misbehave_fmu, tmp_path):

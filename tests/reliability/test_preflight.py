@@ -99,18 +99,22 @@ def test_estimate_matches_what_a_run_keeps(tmp_path) -> None:
 
     cfg = parse_experiment(read_toml_text(small_paper_toml("casadi")), "<dict>")
     size = estimate_run_size(cfg)
-    result = run_experiment(cfg, quiet=True)
-    kept = sum(getattr(tr, f).nbytes for lr in result.laws for tr in lr.trials
-               for f in ("y", "u", "u_ff", "e", "de", "kp", "kd"))
+    result = run_experiment(cfg, quiet=True, keep_trials=True)
+    one = sum(getattr(result.laws[0].trials[0], f).nbytes
+              for f in ("y", "u", "u_ff", "e", "de", "kp", "kd"))
     assert size.trials == 8 and size.samples == 201
     # the estimate assumes every law runs every iteration: exact when none stops early
     assert sum(len(lr.trials) for lr in result.laws) == size.trials
-    assert 2 * kept <= size.memory <= 2 * kept + 10 * kept / size.trials
+    # streamed store: memory is a few trials' worth, flat in the iterations
+    assert 4 * one <= size.memory <= 4 * one + 201 * 8 * 11
     from ilc_cosim.results.run_store import save_run
 
     out = save_run(result, tmp_path / "run")
     on_disk = sum(p.stat().st_size for p in out.iterdir())
-    assert on_disk <= size.disk  # compressed signals are smaller than the raw estimate
+    signals = size.trials * one
+    # run.h5 holds every kept trial uncompressed (plus HDF5 metadata and the checksum of
+    # every chunk): at least the raw signals, at most the estimate
+    assert signals <= on_disk <= size.disk
 
 
 def read_toml_text(text: str) -> dict:
@@ -119,13 +123,19 @@ def read_toml_text(text: str) -> dict:
     return tomllib.loads(text)
 
 
-def test_run_too_large_for_memory_is_refused_up_front(tmp_path, capsys, never_runs) -> None:
-    from ilc_cosim.results.budget import estimate_run_size
+def test_run_too_large_for_memory_is_refused_up_front(tmp_path, capsys, never_runs,
+                                                       monkeypatch) -> None:
+    import ilc_cosim.results.budget as budget
 
     toml = tmp_path / "huge.toml"
-    toml.write_text(small_paper_toml("casadi", duration=9999.0, iterations=30))
+    toml.write_text(small_paper_toml("casadi", duration=9999.0, iterations=30)
+                    .replace('store = "all"', 'store = "milestones"'))
     cfg = parse_experiment(read_toml(toml), str(toml))
-    assert estimate_run_size(cfg).samples == 9_999_001  # just under the 10 M-sample limit
+    size = budget.estimate_run_size(cfg)
+    assert size.samples == 9_999_001  # just under the 10 M-sample limit
+    # the streamed store needs a few trials' buffers (9 GB here), not all 60 trials: a
+    # machine with less memory than that free must refuse before running
+    monkeypatch.setattr(budget, "available_memory", lambda: size.memory // 2)
     assert main(_run(toml, tmp_path / "run")) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert "huge.toml: the run needs about" in line and "GB of memory" in line, line
@@ -148,15 +158,16 @@ def test_full_disk_while_saving_names_the_path(tmp_path, capsys, monkeypatch) ->
     toml = tmp_path / "small.toml"
     toml.write_text(small_paper_toml("casadi"))
 
-    def full(*a, **kw):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # as zipfile raises it
+    from ilc_cosim.results import h5store
 
-    monkeypatch.setattr(np, "savez_compressed", full)
+    def full(*a, **kw):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # as h5py raises it
+
+    monkeypatch.setattr(h5store.StoreWriter, "append", full)
     assert main(_run(toml, tmp_path / "run")) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
-    assert str(tmp_path / "run") in line and "signals.npz" in line, line
+    assert str((tmp_path / "run").resolve()) in line and "run.h5" in line, line
     assert "No space left on device" in line
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".run.")]  # no staging
 
 
 def _without_root_powers() -> list[str]:

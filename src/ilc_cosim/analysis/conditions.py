@@ -198,8 +198,16 @@ def learning_map_for(
 
 
 def _map_figures(tmap: LearningMap, horizon: int, norm_tol: float) -> dict[str, Any]:
+    import dataclasses
+
     norm = largest_singular_value(tmap.operator(), tol=norm_tol)
     growth = transient_growth(tmap, horizon)
+    if norm > growth.amplification[0]:  # ||T^1|| = ||T||_2: the ARPACK figure is tighter
+        amp = growth.amplification.copy()
+        amp[0] = norm
+        i = int(np.argmax(amp))
+        growth = dataclasses.replace(growth, amplification=amp, peak=float(amp[i]),
+                                     peak_trial=i + 1)
     rho = tmap.spectral_radius() if tmap.block_triangular() else float("nan")
     return {"norm": norm, "growth": growth, "rho": rho}
 

@@ -1,73 +1,97 @@
 """The ILC master: runs the trials of every law of an experiment and decides when to stop.
 
-``Experiment(config).run()`` returns an :class:`ExperimentResult`; the CLI and the
-report only read it (or the run directory written by :mod:`ilc_cosim.results.run_store`).
+``Experiment(config).run()`` returns an :class:`ExperimentResult`; each trial goes to a
+sink as it ends (the run store, :mod:`ilc_cosim.results.store`), and the master keeps only
+what the next trial and the stop rules need. The CLI and the report read the run
+directory.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ilc_cosim.config import ExperimentConfig
-from ilc_cosim.exceptions import ImplausibleInputWarning, InitialConditionWarning, RunInterrupted
+from ilc_cosim.exceptions import (
+    ConfigError,
+    ImplausibleInputWarning,
+    InitialConditionWarning,
+    RunInterrupted,
+)
 from ilc_cosim.learning.law import LearningLaw
 from ilc_cosim.master.metrics import TrialMetrics, trial_metrics
 from ilc_cosim.master.plant_setup import PlantHandle, open_plant
+from ilc_cosim.master.sink import (
+    LawProgress,
+    MemorySink,
+    RunHeader,
+    TrialSink,
+    Verdict,
+    _Fanout,
+)
 from ilc_cosim.master.trial import TrialResult, TrialRunner
 from ilc_cosim.plants.protocol import Plant
 from ilc_cosim.reference import time_grid
 
-__all__ = ["Experiment", "ExperimentResult", "LawResult", "Verdict", "run_experiment"]
+__all__ = ["Experiment", "ExperimentResult", "LawResult", "Verdict", "run_experiment",
+           "combined_limits"]
 
-
-@dataclass(frozen=True)
-class Verdict:
-    """How a law's run ended.
-
-    Attributes
-    ----------
-    status : {"converged", "iteration_limit", "diverged", "fmu_error", "interrupted"}
-        ``"fmu_error"``: the FMU failed (an FMI error, a crash, a hang, ``exit()``) during a
-        trial; separate from ``diverged`` (the learning itself failed). A failure after the
-        tracked error exceeded ``divergence_factor`` x max |r| (or x the first trial's
-        error), or the project's own FMU refusing a non-finite state, counts as
-        ``diverged``: the FMU only reported the blow-up.
-        ``"interrupted"``: the user stopped the run (Ctrl-C) after ``iterations`` trials.
-    reason : str
-        One line, e.g. ``"max |e| 3.1e+02 rad exceeds 100 x the first trial's"``; for
-        ``fmu_error`` the FMU file, the call, the FMI status, the time and the FMU's log.
-    iterations : int
-        Trials run.
-    """
-
-    status: str
-    reason: str
-    iterations: int
-
-    @property
-    def ok(self) -> bool:
-        """False when the law diverged, the FMU failed or the run was interrupted."""
-        return self.status not in ("diverged", "fmu_error", "interrupted")
+#: the project's FMUs refuse a step whose state "became non-finite": the law diverged
+_NONFINITE_STATE = "became non-finite"
 
 
 @dataclass(frozen=True)
 class LawResult:
-    """All trials of one law, their metrics and the verdict."""
+    """One law's run: the metrics of every trial, the verdict, the last trial.
+
+    The master does not keep every trial's signals (they go to the sink, e.g. the run
+    store); ``trials`` holds them only when the run was made with ``keep_trials=True``.
+
+    Attributes
+    ----------
+    law : LearningLaw
+    metrics : tuple of TrialMetrics
+        Every trial, 1..n (a resumed run includes the trials run before).
+    verdict : Verdict
+    last_trial : TrialResult or None
+        The last trial run (None if a resumed law ran no trial in this session).
+    kept_trials : tuple of TrialResult or None
+        Every trial of this session, with ``keep_trials=True``; else None.
+    """
 
     law: LearningLaw
-    trials: tuple[TrialResult, ...]
     metrics: tuple[TrialMetrics, ...]
     verdict: Verdict
+    last_trial: TrialResult | None = None
+    kept_trials: tuple[TrialResult, ...] | None = None
+
+    @property
+    def trials(self) -> tuple[TrialResult, ...]:
+        """Every trial's signals, if kept (``run_experiment(cfg, keep_trials=True)``).
+
+        Raises
+        ------
+        AttributeError
+            If the run did not keep them (read them from the run store instead:
+            ``load_run(dir).trial(law, k)``).
+        """
+        if self.kept_trials is None:
+            raise AttributeError(
+                f"law {self.law.name!r}: the trials' signals were not kept in memory; run "
+                "with keep_trials=True or read them from the run store "
+                "(load_run(dir).trial(law, k))"
+            )
+        return self.kept_trials
 
 
 @dataclass(frozen=True)
 class ExperimentResult:
-    """Everything a run produced (the run directory holds the same).
+    """Everything a run produced, except the signals of every trial (those went to the
+    sink; see :class:`LawResult`).
 
     Attributes
     ----------
@@ -106,14 +130,11 @@ class ExperimentResult:
 
     @property
     def ok(self) -> bool:
-        """True when no law diverged and no FMU failed."""
+        """True when no law diverged."""
         return all(lr.verdict.ok for lr in self.laws)
 
 
 ProgressFactory = Callable[[int, str], object]
-
-#: what the generated FMUs log when a step makes the state non-finite (ilc_core.h)
-_NONFINITE_STATE = "became non-finite"
 
 
 class Experiment:
@@ -129,6 +150,15 @@ class Experiment:
     plant : Plant or None
         A plant object to use instead of opening ``config.plant`` (its outputs must be
         ordered as ``config.plant.output_order``); the caller keeps ownership.
+    sink : TrialSink or None
+        Receives every trial as it ends (e.g. a :class:`~ilc_cosim.results.store.RunStore`).
+    keep_trials : bool
+        Also keep every trial's signals in memory (``LawResult.trials``); memory then
+        grows with the iterations.
+    resume : Mapping[str, LawProgress] or None
+        Continue each named law from where it stopped (see :class:`LawProgress`); the
+        trials continue with the same numbers and give the same results as an
+        uninterrupted run.
     """
 
     def __init__(
@@ -138,11 +168,22 @@ class Experiment:
         quiet: bool = False,
         compiled: bool = True,
         plant: Plant | None = None,
+        sink: TrialSink | None = None,
+        keep_trials: bool = False,
+        resume: Mapping[str, LawProgress] | None = None,
     ):
         self.config = config
         self.quiet = quiet
         self.compiled = compiled
         self.plant = plant
+        self._memory = MemorySink() if keep_trials else None
+        sinks = [s for s in (sink, self._memory) if s is not None]
+        self.sink: TrialSink | None = _Fanout(sinks) if len(sinks) > 1 else (
+            sinks[0] if sinks else None)
+        self.resume = dict(resume or {})
+        unknown = sorted(set(self.resume) - {law.name for law in config.laws})
+        if unknown:
+            raise ConfigError(f"resume: no law named {unknown[0]!r} in the experiment")
 
     def run(self) -> ExperimentResult:
         """Run every law for up to ``config.iterations`` trials."""
@@ -153,40 +194,58 @@ class Experiment:
         order = [cfg.reference.signal_names.index(n) for n in ref_names]
         r, rd = values[:, order], rates[:, order]
         n = len(cfg.plant.outputs)
-        caught: list[str] = []
-        law_results: list[LawResult] = []
-        plant_info: dict = {}
+        self._done: list[LawResult] = []
+        self._plant_info: dict = {}
         interrupted = False
         with warnings.catch_warnings(record=True) as record:
             warnings.simplefilter("always")
+            self._record, self._forwarded = record, 0
             try:
                 if self.plant is not None:
                     handle = PlantHandle(self.plant, {"kind": type(self.plant).__name__})
-                    plant_info = handle.info
-                    for law in cfg.laws:
-                        law_results.append(self._run_law(law, handle, t, r, rd))
+                    self._run_laws(handle, t, r, rd, ref_names)
                 else:
                     with open_plant(cfg.plant, r0=r[0, :n], rd0=rd[0, :n]) as handle:
-                        plant_info = handle.info
-                        for law in cfg.laws:
-                            law_results.append(self._run_law(law, handle, t, r, rd))
+                        self._run_laws(handle, t, r, rd, ref_names)
             except _LawInterrupted as stop:  # Ctrl-C: keep the completed trials
                 interrupted = True
                 if stop.partial is not None:
-                    law_results.append(stop.partial)
+                    self._done.append(stop.partial)
             except KeyboardInterrupt:  # before the first trial of a law, or while closing
                 interrupted = True
+            self._forward_warnings()
+        caught = [_describe(w) for w in record]
         for w in record:
-            caught.append(f"{w.category.__name__}: {w.message}")
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         result = ExperimentResult(
             config=cfg, t=t, r=r, rd=rd, reference_names=ref_names,
-            output_names=cfg.plant.output_order, laws=tuple(law_results),
-            plant_info=plant_info, warnings=tuple(dict.fromkeys(caught)),
+            output_names=cfg.plant.output_order, laws=tuple(self._done),
+            plant_info=self._plant_info, warnings=tuple(dict.fromkeys(caught)),
         )
         if interrupted:
-            raise RunInterrupted(result if law_results else None)
+            # the sink (the run store) already holds every completed trial; the law that
+            # was running is not ended, so a resume continues it
+            raise RunInterrupted(result if self._done else None)
         return result
+
+    def _run_laws(self, handle: PlantHandle, t, r, rd, ref_names) -> None:
+        cfg = self.config
+        self._plant_info = handle.info
+        if self.sink is not None:
+            self.sink.begin(RunHeader(cfg, t, r, rd, ref_names, cfg.plant.output_order,
+                                      handle.info))
+        for law in cfg.laws:
+            lr = self._run_law(law, handle, t, r, rd)
+            if self.sink is not None:
+                self._forward_warnings()
+                self.sink.end_law(law.name, lr.verdict)
+            self._done.append(lr)
+
+    def _forward_warnings(self) -> None:
+        new = self._record[self._forwarded:]
+        if new and self.sink is not None:
+            self._forwarded = len(self._record)
+            self.sink.warnings([_describe(w) for w in new])
 
     def _run_law(
         self, law: LearningLaw, handle: PlantHandle, t: np.ndarray, r: np.ndarray,
@@ -195,6 +254,19 @@ class Experiment:
         cfg = self.config
         n = len(cfg.plant.outputs)
         dt = cfg.trial.step
+        progress = self.resume.get(law.name)
+        metrics: list[TrialMetrics] = list(progress.metrics) if progress else []
+        verdict = progress.verdict if progress else None
+        if verdict is not None and verdict.status == "iteration_limit":
+            verdict = None  # the limit may have been raised: continue
+        ref_scale = float(np.max(np.abs(r[:, :n]), initial=0.0))
+        if verdict is None and metrics:
+            verdict = _judge(metrics, cfg, len(metrics), ref_scale)
+        if verdict is None and len(metrics) >= cfg.iterations:
+            verdict = _limit_verdict(metrics, cfg)
+        if verdict is not None:  # nothing left to run
+            return LawResult(law, tuple(metrics), verdict, None,
+                             () if self._memory is not None else None)
         limits = combined_limits(getattr(handle.plant, "input_limits", None),
                                  cfg.plant.input_limits, n)
         runner = TrialRunner(
@@ -203,51 +275,55 @@ class Experiment:
             input_limits=limits,
         )
         u_ff = np.zeros((len(t), n))
-        ref_scale = float(np.max(np.abs(r[:, :n]), initial=0.0))
-        trials: list[TrialResult] = []
-        metrics: list[TrialMetrics] = []
-        verdict = None
-        bar = _progress(cfg.iterations, law.name, self.quiet)
-        k = 0
+        if metrics:
+            if progress.next_input is None:
+                raise ConfigError(f"resume: law {law.name!r} has {len(metrics)} trials but "
+                                  "no stored input for the next one")
+            u_ff = progress.next_input
+        trial = None
+        sink = self.sink
+        bar = _progress(cfg.iterations, law.name, self.quiet, initial=len(metrics))
         try:
-            for k in range(1, cfg.iterations + 1):
+            for k in range(len(metrics) + 1, cfg.iterations + 1):
                 trial = runner.run(u_ff, k)
                 m = trial_metrics(trial, t, r, cfg.plant, dt)
                 m = dataclasses.replace(m, saturated=runner.saturated_samples())
-                trials.append(trial)
-                metrics.append(m)
                 if k == 1:
                     _warn_initial_error(trial, law, cfg.plant.outputs)
                 if bar is not None:
                     bar.set_postfix_str(f"max|e| {m.max_tracked_error:.3e}")
                     bar.update(1)
-                verdict = _judge(metrics, cfg, k, ref_scale)
+                verdict = _judge([*metrics, m], cfg, k, ref_scale)
+                last = verdict is not None or k == cfg.iterations
+                u_next = None if verdict is not None else runner.next_input(trial)
+                if u_next is not None:
+                    m = dataclasses.replace(m, input_change=float(np.linalg.norm(u_next - u_ff)))
+                metrics.append(m)
+                u_ff = u_next
+                if sink is not None:
+                    self._forward_warnings()
+                    sink.trial(law.name, trial, m, u_ff, last)
                 if verdict is not None:
                     break
-                u_next = runner.next_input(trial)
-                metrics[-1] = dataclasses.replace(
-                    m, input_change=float(np.linalg.norm(u_next - u_ff)))
-                u_ff = u_next
         except KeyboardInterrupt:  # Ctrl-C: the completed trials are kept
-            done = min(len(trials), len(metrics))
             partial = None
-            if done:
-                partial = LawResult(law, tuple(trials[:done]), tuple(metrics[:done]), Verdict(
-                    "interrupted", f"interrupted (Ctrl-C) in trial {k}; the {done} completed "
-                    "trials are kept", done))
+            if metrics:
+                kept = (tuple(self._memory.trials.get(law.name, ()))
+                        if self._memory is not None else None)
+                partial = LawResult(law, tuple(metrics), Verdict(
+                    "interrupted", f"interrupted (Ctrl-C) in trial {len(metrics) + 1}; the "
+                    f"{len(metrics)} completed trials are kept", len(metrics)), trial, kept)
             raise _LawInterrupted(partial) from None
         finally:
             if bar is not None:
                 bar.close()
         _warn_implausible_input(law, metrics)
         if verdict is None:
-            verdict = Verdict(
-                "iteration_limit",
-                f"stopped at the iteration limit ({cfg.iterations}); final max |e| "
-                f"{metrics[-1].max_tracked_error:.3e}",
-                len(trials),
-            )
-        return LawResult(law, tuple(trials), tuple(metrics), verdict)
+            verdict = _limit_verdict(metrics, cfg)
+        kept = None
+        if self._memory is not None:
+            kept = tuple(self._memory.trials.get(law.name, ()))
+        return LawResult(law, tuple(metrics), verdict, trial, kept)
 
 
 def combined_limits(declared: tuple | None, configured: tuple[float, ...] | None, n: int
@@ -275,12 +351,25 @@ class _LawInterrupted(KeyboardInterrupt):
         self.partial = partial
 
 
-def _progress(total: int, name: str, quiet: bool):
+def _describe(w: warnings.WarningMessage) -> str:
+    return f"{w.category.__name__}: {w.message}"
+
+
+def _limit_verdict(metrics: list[TrialMetrics], cfg: ExperimentConfig) -> Verdict:
+    return Verdict(
+        "iteration_limit",
+        f"stopped at the iteration limit ({cfg.iterations}); final max |e| "
+        f"{metrics[-1].max_tracked_error:.3e}",
+        len(metrics),
+    )
+
+
+def _progress(total: int, name: str, quiet: bool, initial: int = 0):
     if quiet:
         return None
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc=f"{name:>14}", unit="trial", leave=True)
+    return tqdm(total=total, initial=initial, desc=f"{name:>14}", unit="trial", leave=True)
 
 
 def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int,
@@ -371,6 +460,15 @@ def run_experiment(
     quiet: bool = False,
     compiled: bool = True,
     plant: Plant | None = None,
+    sink: TrialSink | None = None,
+    keep_trials: bool = False,
+    resume: Mapping[str, LawProgress] | None = None,
 ) -> ExperimentResult:
-    """Run ``config`` and return its :class:`ExperimentResult` (see :class:`Experiment`)."""
-    return Experiment(config, quiet=quiet, compiled=compiled, plant=plant).run()
+    """Run ``config`` and return its :class:`ExperimentResult` (see :class:`Experiment`).
+
+    Without a ``sink`` and without ``keep_trials`` only the metrics and each law's last
+    trial are kept; ``keep_trials=True`` keeps every trial in memory (for tests and small
+    studies); a :class:`~ilc_cosim.results.store.RunStore` sink streams them to disk.
+    """
+    return Experiment(config, quiet=quiet, compiled=compiled, plant=plant, sink=sink,
+                      keep_trials=keep_trials, resume=resume).run()

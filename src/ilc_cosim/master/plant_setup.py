@@ -97,7 +97,13 @@ def open_plant(
     """
     from ilc_cosim.model import load_builtin_model
 
-    model = load_builtin_model(cfg.model) if cfg.fmu is None else None
+    builtin = cfg.fmu is None
+    # the symbolic model is built only when needed: to simulate it, to check start values
+    # against its states, or parameter values against its declared ranges (the FMU alone
+    # knows its variables and units)
+    need_model = builtin and (cfg.backend == "casadi" or bool(cfg.start) or cfg.align_start
+                              or bool(cfg.parameters))
+    model = load_builtin_model(cfg.model) if need_model else None
     check_parameters(cfg, model)
     start = start_values(cfg, r0, rd0, model.velocity_of if model is not None else None)
     if model is not None:
@@ -118,7 +124,7 @@ def open_plant(
         from ilc_cosim.export import ensure_fmu
         from ilc_cosim.plants import FmuPlant
 
-        if model is not None:
+        if builtin:
             path = ensure_fmu(cfg.model, fmi_version=cfg.fmi_version, n_substeps=cfg.n_substeps)
             start = {f"{k}_0": v for k, v in start.items()}
         else:
@@ -146,7 +152,22 @@ def open_plant(
             info["scales"] = dict(cfg.scales)
         if cfg.isolated:
             info.update(isolated=True, timeout=cfg.timeout, memory_limit_mb=cfg.memory_limit_mb)
+    info["units"] = _units(cfg, model, plant)
     try:
         yield PlantHandle(plant, info)
     finally:
         plant.close()
+
+
+def _units(cfg: PlantConfig, model, plant) -> dict[str, str]:
+    """Units of the mapped inputs and outputs (``""`` when unknown), for labels."""
+    found: dict[str, str] = {}
+    if model is not None:
+        for v in (*model.states, *model.inputs, *model.outputs):
+            found[v.name] = v.unit
+    md = getattr(plant, "model_description", None)
+    for v in getattr(md, "modelVariables", ()) or ():
+        unit = getattr(v, "unit", None) or getattr(getattr(v, "declaredType", None), "unit",
+                                                    None)
+        found.setdefault(v.name, unit or "")
+    return {n: found.get(n, "") for n in (*cfg.inputs, *cfg.output_order)}

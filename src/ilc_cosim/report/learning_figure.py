@@ -1,5 +1,5 @@
 """The predicted-vs-observed learning-rate figure: the master's input changes per trial
-(``run.json``) beside the analysis' prediction (``analysis.json``). Renders only."""
+(``run.h5``) beside the analysis' prediction (``analysis.json``). Renders only."""
 
 from __future__ import annotations
 
@@ -29,10 +29,10 @@ def learning_rate_figure(run: RunData, path: str | Path) -> Path | None:
     analysis = run.analysis() or {}
     curves = []
     for i, law in enumerate(run.info["laws"]):
-        obs = (law.get("learning") or {}).get("input_change")
-        if not obs:
+        obs = run.learning(law["name"])["input_change"]
+        if len(obs) < 2:
             continue
-        obs = np.array([np.nan if v is None else v for v in obs], float)[:-1]
+        obs = np.asarray(obs, float)[:-1]  # the last trial makes no change
         pred = (analysis.get("laws", {}).get(law["name"]) or {}).get("predicted_input_change")
         curves.append((law["name"], f"C{i}", obs,
                        None if pred is None else np.asarray(pred, float)[: len(obs)]))

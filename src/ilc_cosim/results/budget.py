@@ -1,8 +1,9 @@
 """Pre-flight checks of a run: will its results fit, and can they be written?
 
-:func:`estimate_run_size` is the size model of the run store (:mod:`ilc_cosim.results.run_store`):
-every trial of every law is kept in memory and written to ``signals.npz``. It is a small
-function on purpose, so that another store (streamed per trial) only changes it.
+:func:`estimate_run_size` is the size model of the streamed run store
+(:mod:`ilc_cosim.results.run_store`): the master keeps a few trials' buffers in memory
+whatever the number of iterations, and ``run.h5`` receives the signals of the trials the
+``[output] store`` policy keeps (uncompressed float64).
 :func:`check_run_resources` compares the estimate with the free memory and disk space and
 checks that the output folders are writable, before anything runs.
 """
@@ -37,11 +38,11 @@ class RunSize:
     trials : int
         Trials of all laws.
     memory : int
-        Peak memory of the kept signals, bytes (trials kept in memory, plus one stacked
-        copy while ``signals.npz`` is written).
+        Peak memory of the signals, bytes: the trial runner's buffers, the last trial, the
+        next input and the time grid (flat in the number of iterations).
     disk : int
-        Bytes written to the run directory (``signals.npz`` uncompressed: float signals
-        rarely compress much; plus the CSV tables).
+        Bytes written to the run directory: the signals of the kept trials in ``run.h5``,
+        the metric rows, the CSV tables.
     """
 
     samples: int
@@ -65,7 +66,7 @@ def format_bytes(n: float) -> str:
 
 
 def estimate_run_size(cfg: ExperimentConfig) -> RunSize:
-    """The worst-case memory and disk use of running ``cfg`` with the in-memory run store.
+    """The worst-case memory and disk use of running ``cfg`` with the streamed run store.
 
     Per trial the master keeps ``y`` (all outputs read) and six arrays of the tracked
     signals (``u, u_ff, e, de, kp, kd``), float64, ``N + 1`` rows each.
@@ -77,8 +78,10 @@ def estimate_run_size(cfg: ExperimentConfig) -> RunSize:
     trials = cfg.iterations * len(cfg.laws)
     per_trial = samples * (ny + (_FIELDS - 1) * n) * 8
     grid = samples * (1 + 2 * n_ref) * 8  # t, r, rd
-    kept = trials * per_trial
-    memory = 2 * kept + grid + 2 * per_trial  # kept + stacked copy + runner buffers
+    per_law = sum(cfg.output.keeps(k, last=k == cfg.iterations)
+                  for k in range(1, cfg.iterations + 1))
+    kept = len(cfg.laws) * per_law * per_trial
+    memory = grid + 4 * per_trial  # runner buffers, last trial, its copy, next input
     rows = trials * (n_ref + n)
     disk = kept + grid + rows * _CSV_ROW + _SLACK
     return RunSize(samples=samples, trials=trials, memory=memory, disk=disk)
