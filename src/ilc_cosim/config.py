@@ -16,7 +16,14 @@ from pathlib import Path
 from typing import Any
 
 from ilc_cosim.exceptions import ConfigError
-from ilc_cosim.learning import FixedGains, LearningLaw, QFilter, SelfLearningGains
+from ilc_cosim.learning import (
+    MODEL_BASED_KINDS,
+    FixedGains,
+    LearningLaw,
+    ModelBasedUpdate,
+    QFilter,
+    SelfLearningGains,
+)
 from ilc_cosim.learning.gains import as_gain_tuple
 from ilc_cosim.reference import Reference, time_grid
 
@@ -350,8 +357,12 @@ def _parse_law(table: Any, where: str) -> LearningLaw:
     if not isinstance(table, Mapping):
         raise ConfigError(f"{where}: expected a table")
     kind = _value(table, "type", str, where, None)
+    if kind in MODEL_BASED_KINDS:
+        check_keys(table, common - {"lead", "forgetting"} | _MODEL_BASED_KEYS, where)
+        return _parse_model_based(table, kind, where)
     if kind not in _LAW_GAINS:
-        raise ConfigError(f"{where}.type: expected one of {', '.join(_LAW_GAINS)}, got {kind!r}")
+        raise ConfigError(f"{where}.type: expected one of "
+                          f"{', '.join((*_LAW_GAINS, *MODEL_BASED_KINDS))}, got {kind!r}")
     cls, gain_keys = _LAW_GAINS[kind]
     check_keys(table, common | set(gain_keys), where)
     missing = [k for k in gain_keys if k not in table]
@@ -361,6 +372,35 @@ def _parse_law(table: Any, where: str) -> LearningLaw:
         gains = cls(**{k: _gain(table[k], f"{where}.{k}") for k in gain_keys})
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None
+    return _law_from_parts(table, kind, where, gains, None)
+
+
+_MODEL_BASED_KEYS = {"model", "weights", "rate_weights", "input_weights", "input_penalty",
+                     "step", "model_parameters", "identification"}
+
+
+def _parse_model_based(table: Mapping[str, Any], kind: str, where: str) -> LearningLaw:
+    """A gradient / norm-optimal / Newton law (:class:`ModelBasedUpdate`); mode
+    ``parallel`` when it has ``[laws.feedback]``, else ``previous``."""
+    opts: dict[str, Any] = {"kind": kind}
+    for key in ("weights", "rate_weights", "input_weights", "input_penalty"):
+        if key in table:
+            opts[key] = _gain(table[key], f"{where}.{key}")
+    for key, typ in (("model", str), ("step", float), ("identification", str)):
+        if key in table:
+            opts[key] = _value(table, key, typ, where, None)
+    if "model_parameters" in table:
+        opts["model_parameters"] = _numbers(table["model_parameters"],
+                                            f"{where}.model_parameters")
+    try:
+        spec = ModelBasedUpdate(**opts)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.{exc}") from None
+    return _law_from_parts(table, kind, where, FixedGains(kp=0.0, kd=0.0), spec)
+
+
+def _law_from_parts(table: Mapping[str, Any], kind: str, where: str, gains: Any,
+                    model_based: ModelBasedUpdate | None) -> LearningLaw:
     q_filter = None
     if "q_filter" in table:
         q = table["q_filter"]
@@ -383,16 +423,19 @@ def _parse_law(table: Any, where: str) -> LearningLaw:
         except ConfigError as exc:
             raise ConfigError(f"{where}.feedback: {exc}") from None
     limit = table.get("input_limit")
+    default_mode = "current" if model_based is None else (
+        "parallel" if feedback is not None else "previous")
     try:
         return LearningLaw(
             name=_value(table, "name", str, where, kind),
             gains=gains,
-            mode=_value(table, "mode", str, where, "current"),
+            mode=_value(table, "mode", str, where, default_mode),
             lead=_value(table, "lead", int, where, 0),
             forgetting=_value(table, "forgetting", float, where, 0.0),
             q_filter=q_filter,
             input_limit=_gain(limit, f"{where}.input_limit") if limit is not None else None,
             feedback=feedback,
+            model_based=model_based,
         )
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None
@@ -524,7 +567,8 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
 
 
 #: experiments shipped with the package: name -> file in ``ilc_cosim/data``
-BUILTIN_EXPERIMENTS = {"paper": "paper.toml", "paper-literal": "paper_literal.toml"}
+BUILTIN_EXPERIMENTS = {"paper": "paper.toml", "paper-literal": "paper_literal.toml",
+                       "paper-model-based": "paper_model_based.toml"}
 
 
 def builtin_toml_text(name: str = "paper") -> str:

@@ -61,7 +61,22 @@ def _plant(p: PlantConfig) -> list[str]:
     return out
 
 
+def _model_based(law: LearningLaw) -> tuple[str, list[str]]:
+    spec = law.model_based
+    out = [f"model = {_value(spec.model)}"]
+    for key in ("weights", "rate_weights", "input_weights", "input_penalty"):
+        if getattr(spec, key) is not None:
+            out.append(f"{key} = {_value(list(getattr(spec, key)))}")
+    if spec.step is not None:
+        out.append(f"step = {_value(float(spec.step))}")
+    if spec.identification != "auto":
+        out.append(f"identification = {_value(spec.identification)}")
+    return spec.kind, out
+
+
 def _gains(law: LearningLaw) -> tuple[str, list[str]]:
+    if law.model_based is not None:
+        return _model_based(law)
     g = law.gains
     if isinstance(g, FixedGains):
         return "pd", [f"kp = {_value(list(g.kp))}", f"kd = {_value(list(g.kd))}"]
@@ -89,6 +104,9 @@ def _law(law: LearningLaw, comment: str | None) -> list[str]:
         q = law.q_filter
         out += ["[laws.q_filter]", f"cutoff = {_value(float(q.cutoff))}", f"order = {q.order}",
                 f"method = {_value(q.method)}"]
+    if law.model_based is not None and law.model_based.model_parameters:
+        out += ["[laws.model_parameters]"] + [
+            f"{k} = {_value(float(v))}" for k, v in law.model_based.model_parameters.items()]
     return out
 
 

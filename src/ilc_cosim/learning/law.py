@@ -44,6 +44,7 @@ import numpy as np
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.learning.filters import QFilter
 from ilc_cosim.learning.gains import FixedGains, GainFunction, SelfLearningGains, as_gain_tuple
+from ilc_cosim.learning.model_based import ModelBasedUpdate
 
 __all__ = ["LearningLaw", "FEEDBACK_MODES"]
 
@@ -78,6 +79,12 @@ class LearningLaw:
     feedback : FixedGains or None
         Mode ``parallel`` only (and required there): the in-trial PD feedback
         ``Kp_fb e + Kd_fb de``, applied but not stored.
+    model_based : ModelBasedUpdate or None
+        A model-based between-trial update (gradient, norm-optimal, Newton;
+        :mod:`ilc_cosim.learning.model_based`) in place of the PD increment; the master
+        runs it through a learner. Needs mode ``previous`` (no in-trial term) or
+        ``parallel`` (fixed feedback, closed-loop model), zero ``gains``, no lead and no
+        forgetting.
     """
 
     name: str
@@ -88,6 +95,7 @@ class LearningLaw:
     q_filter: QFilter | None = None
     input_limit: tuple[float, ...] | None = None
     feedback: FixedGains | None = None
+    model_based: ModelBasedUpdate | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier():
@@ -120,6 +128,32 @@ class LearningLaw:
         if self.input_limit is not None:
             limit = as_gain_tuple("input_limit", self.input_limit, positive=True)
             object.__setattr__(self, "input_limit", limit)
+        if self.model_based is not None:
+            self._check_model_based()
+
+    def _check_model_based(self) -> None:
+        if not isinstance(self.model_based, ModelBasedUpdate):
+            raise ConfigError(f"law {self.name!r}: model_based must be a ModelBasedUpdate, "
+                              f"got {type(self.model_based).__name__}")
+        if self.mode not in ("previous", "parallel"):
+            raise ConfigError(f"law {self.name!r}: a model-based law acts between trials: mode "
+                              f"expected 'previous' or 'parallel' (with feedback), got "
+                              f"{self.mode!r}")
+        if not (isinstance(self.gains, FixedGains)
+                and not any(self.gains.kp) and not any(self.gains.kd)):
+            raise ConfigError(f"law {self.name!r}: a model-based law has no PD learning "
+                              "gains (expected FixedGains(0, 0))")
+        if self.lead or self.forgetting:
+            raise ConfigError(f"law {self.name!r}: lead and forgetting are not used by a "
+                              "model-based law (expected 0)")
+
+    @property
+    def type_name(self) -> str:
+        """The law's ``type`` in an experiment file: ``pd``, ``self_learning`` or the
+        model-based kind (``gradient``, ``norm_optimal``, ``newton``)."""
+        if self.model_based is not None:
+            return self.model_based.kind
+        return "self_learning" if isinstance(self.gains, SelfLearningGains) else "pd"
 
     # -- symbolic definition -----------------------------------------------------------
     def pd_term(self, e: ca.SX, de: ca.SX) -> ca.SX:
@@ -173,6 +207,8 @@ class LearningLaw:
             sizes.update({f"feedback.{k}": v for k, v in self.feedback.lengths.items()})
         if self.input_limit is not None:
             sizes["input_limit"] = len(self.input_limit)
+        if self.model_based is not None:
+            self.model_based.check_size(n, f"law {self.name!r}")
         for param, size in sizes.items():
             if size not in (1, n):
                 raise ConfigError(
@@ -249,6 +285,9 @@ class LearningLaw:
         ndarray, shape (n_samples, n)
         """
         n_samples, n = u_applied.shape
+        if self.model_based is not None:
+            raise ConfigError(f"law {self.name!r}: a model-based update runs in the master's "
+                              "learner (ilc_cosim.master.model_learning), not in update()")
         if self.stores_applied_input:
             base = u_applied
         elif u_ff is None:

@@ -197,6 +197,11 @@ class Experiment:
             has_velocity=bool(cfg.plant.velocities), compiled=self.compiled,
             input_limits=limits,
         )
+        if law.model_based is not None:  # gradient / norm-optimal / Newton: a learner
+            from ilc_cosim.master.model_learning import LearnerContext, make_learner
+
+            runner.learner = make_learner(law, LearnerContext(
+                cfg.plant, handle.plant, r[:, :n], rd[:, :n], dt, limits))
         u_ff = np.zeros((len(t), n))
         trials: list[TrialResult] = []
         metrics: list[TrialMetrics] = []

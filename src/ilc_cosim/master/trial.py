@@ -152,6 +152,8 @@ class TrialRunner:
         self._law_step = None
         self._rows: tuple[list, ...] | None = None
         self._increment = None
+        #: between-trial learner of a model-based law (set by the experiment), or None
+        self.learner = None
         if self._remote is not None:
             return
         b = self._buffers
@@ -293,7 +295,10 @@ class TrialRunner:
 
 
     def next_input(self, trial: TrialResult) -> np.ndarray:
-        """The stored input for the next trial (the law's between-trial update)."""
+        """The stored input for the next trial (the law's between-trial update, or the
+        model-based law's learner)."""
+        if self.learner is not None:
+            return self.learner.next_input(trial)
         if self._increment is None and self.law.learns_between_trials:
             self._increment = self.law.increment_function(self.n, self.r.shape[0])
         return self.law.update(

@@ -14,7 +14,7 @@ import casadi as ca
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.model.plant_model import PlantModel
 
-__all__ = ["rk4_substep", "step_function", "step_jacobian_function"]
+__all__ = ["rk4_substep", "step_function", "step_jacobian_function", "step_jacobian_chain_function"]
 
 
 def rk4_substep(model: PlantModel) -> ca.Function:
@@ -93,3 +93,38 @@ def step_jacobian_function(model: PlantModel, n_substeps: int = 1) -> ca.Functio
         ["x", "u", "p", "dt"],
         ["xf", "A", "B"],
     )
+
+
+def step_jacobian_chain_function(model: PlantModel, n_substeps: int = 1) -> ca.Function:
+    """The Jacobians of :func:`step_jacobian_function` by the chain rule through the RK4
+    stages: ``(x, u, p, dt) -> (xf, A, B)``.
+
+    Forward-mode differentiation written out: every stage ``k_i = f(x_i, u)`` carries
+    ``dk_i/d(x, u) = J(x_i, u) d(x_i, u)/d(x, u)`` with the continuous Jacobian ``J`` of
+    the ODE. The same derivative of the same discrete map (equal to rounding), in about
+    40 % of the operations of the symbolic Jacobian of the unrolled scheme (17.7k vs 43.9k
+    instructions for the 3R arm), which matters when a learner re-linearises every trial.
+    """
+    n_substeps = _check_substeps(n_substeps)
+    x, u, p = model.x, model.u, model.p
+    nx, nu = model.nx, model.nu
+    fz = ca.Function("fz", [x, u, p], [model.ode, ca.jacobian(model.ode, ca.vertcat(x, u))])
+    dt = ca.SX.sym("dt")
+    h = dt / n_substeps
+    du = ca.SX.zeros(nu, nx + nu)
+    du[:, nx:] = ca.SX.eye(nu)
+
+    def stage(xs: ca.SX, dxs: ca.SX) -> tuple[ca.SX, ca.SX]:
+        f, jac = fz(xs, u, p)
+        return f, jac @ ca.vertcat(dxs, du)
+
+    xk, dk = x, ca.SX.eye(nx + nu)[:nx, :]
+    for _ in range(n_substeps):
+        k1, d1 = stage(xk, dk)
+        k2, d2 = stage(xk + h / 2 * k1, dk + h / 2 * d1)
+        k3, d3 = stage(xk + h / 2 * k2, dk + h / 2 * d2)
+        k4, d4 = stage(xk + h * k3, dk + h * d3)
+        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        dk = dk + h / 6 * (d1 + 2 * d2 + 2 * d3 + d4)
+    return ca.Function("step_jac_chain", [x, u, p, dt], [xk, dk[:, :nx], dk[:, nx:]],
+                       ["x", "u", "p", "dt"], ["xf", "A", "B"], {"cse": True})
