@@ -114,7 +114,7 @@ def _predictions(cfg, result) -> dict | None:
     le = linearise_experiment(cfg)
     out = {}
     for lr in result.laws:
-        if len(lr.trials) < 2:
+        if len(lr.trials) < 2 or lr.law.model_based is not None:  # no learning map
             continue
         first = lr.trials[1].u_ff - lr.trials[0].u_ff
         out[lr.law.name] = predicted_input_changes(le, lr.law, first,

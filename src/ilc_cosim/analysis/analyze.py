@@ -3,10 +3,12 @@ linearisation, third-party FMUs by identification of their lifted plant."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from ilc_cosim.analysis.conditions import analyze_law, linearise_experiment
 from ilc_cosim.analysis.fmu_linearise import analyze_fmu_law, identify_experiment
+from ilc_cosim.analysis.model_based import analyze_identified_law, analyze_model_based_law
 from ilc_cosim.analysis.verdict import ConvergenceReport
 from ilc_cosim.config import ExperimentConfig
 
@@ -29,10 +31,19 @@ def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[Converg
     unknown = set(options) - allowed
     if unknown:
         raise TypeError(f"analyze_experiment: unexpected keyword(s) {sorted(unknown)}")
+    if config.plant.fmu is None and any(law.model_based is not None for law in config.laws):
+        # model-based laws: their mismatch condition; the PD-type laws as below
+        pd_laws = tuple(law for law in config.laws if law.model_based is None)
+        pd_reports = iter(analyze_experiment(dataclasses.replace(config, laws=pd_laws),
+                                             **options) if pd_laws else [])
+        return [analyze_model_based_law(config, law) if law.model_based is not None
+                else next(pd_reports) for law in config.laws]
     if config.plant.fmu is not None:
         # no symbolic model: one identified lifted plant shared by the laws (short trials)
         identified = identify_experiment(config, **options)
-        return [analyze_fmu_law(config, law, identified=identified,
+        return [analyze_identified_law(config, law, identified)
+                if law.model_based is not None else
+                analyze_fmu_law(config, law, identified=identified,
                                 u_nominal=options.get("u_nominal"),
                                 max_samples=options.get("max_samples", 300))
                 for law in config.laws]

@@ -91,6 +91,9 @@ class ConvergenceReport:
         ``kd'(e) de`` cross term), and how far those gains leave the box of eq. 3-4.
     frequency : dict or None
         ``sigma_max(S)`` summary of in-trial feedback at the first sample (LTI).
+    mismatch : dict or None
+        Model-based laws: the mismatch figures
+        (:class:`~ilc_cosim.analysis.model_based.MismatchCondition`).
     curves : dict of ndarray
         For the figures: ``omega`` and ``symbol`` (the symbol's radius over frequency),
         ``sensitivity``, ``amplification`` (``||T^k||`` estimates), ``t``.
@@ -112,6 +115,7 @@ class ConvergenceReport:
     verdict_text: str = ""
     along_trial: dict | None = None
     frequency: dict | None = None
+    mismatch: dict | None = None
     curves: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -129,7 +133,7 @@ class ConvergenceReport:
             "transient": self.transient, "verdict": self.verdict,
             "verdict_text": self.verdict_text, "along_trial": self.along_trial,
             "linearisation": self.linearisation, "assumptions": list(self.assumptions),
-            "frequency": self.frequency,
+            "frequency": self.frequency, "mismatch": self.mismatch,
         }
 
 

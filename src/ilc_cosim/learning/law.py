@@ -284,10 +284,10 @@ class LearningLaw:
         -------
         ndarray, shape (n_samples, n)
         """
-        n_samples, n = u_applied.shape
         if self.model_based is not None:
             raise ConfigError(f"law {self.name!r}: a model-based update runs in the master's "
                               "learner (ilc_cosim.master.model_learning), not in update()")
+        n_samples, n = u_applied.shape
         if self.stores_applied_input:
             base = u_applied
         elif u_ff is None:

@@ -38,6 +38,7 @@ def _law_record(lr: Any, tolerance: float | None) -> dict:
         reached = next((k for k, e in enumerate(curve, 1) if e <= tolerance), None)
     last = lr.metrics[-1]
     signals = list(last.max_abs_error)
+    n = lr.trials[0].e.shape[1] if lr.trials else len(signals)  # tracked signals come first
     return {
         "status": lr.verdict.status,
         "reason": lr.verdict.reason,
@@ -46,6 +47,10 @@ def _law_record(lr: Any, tolerance: float | None) -> dict:
         "final_max_tracked_error": _finite(curve[-1]),
         "final_max_abs_error": {k: _finite(v) for k, v in last.max_abs_error.items()},
         "curve": [_finite(e) for e in curve],
+        # per trial sqrt(sum of the tracked signals' mean squares) = ||e||_2 / sqrt(N + 1):
+        # whether the learning error decreases monotonically
+        "l2_curve": [_finite(math.sqrt(sum(v ** 2 for v in list(m.rms_error.values())[:n])))
+                     for m in lr.metrics],
         "curve_signals": {s: [_finite(m.max_abs_error[s]) for m in lr.metrics]
                           for s in signals},
     }

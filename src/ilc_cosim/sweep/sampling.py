@@ -28,6 +28,7 @@ from ilc_cosim.config import (
     parse_experiment,
 )
 from ilc_cosim.exceptions import ConfigError
+from ilc_cosim.learning import MODEL_BASED_KINDS
 from ilc_cosim.sweep.spec import SweepSpec, VaryEntry
 
 __all__ = ["SweepPlan", "build_plan", "draw_samples", "spec_hash", "FORMAT_VERSION"]
@@ -254,6 +255,11 @@ def _apply(point: dict, v: VaryEntry, base: Any, value: float, cfg: ExperimentCo
         point["plant_parameters"][v.param] = value
         if v.target == "plant":
             point["nominal_parameters"][v.param] = value
+        else:  # model-based laws keep the nominal value in their own model
+            nominal = point["nominal_parameters"].get(v.param)
+            for table in exp.get("laws", []):
+                if table.get("type") in MODEL_BASED_KINDS and nominal is not None:
+                    table.setdefault("model_parameters", {}).setdefault(v.param, nominal)
     elif v.target == "noise":
         names = [v.param] if v.param else list(cfg.plant.output_order)
         for name in names:

@@ -26,7 +26,8 @@ from ilc_cosim.model.linearise import output_rows, reference_states
 from ilc_cosim.plants.identify import identify_lifted_plant
 from ilc_cosim.plants.protocol import Plant
 
-__all__ = ["LearnerContext", "ModelLineariser", "identified_model", "feedback_matrix"]
+__all__ = ["LearnerContext", "ModelLineariser", "identified_model", "feedback_matrix",
+           "dense_learning_plant"]
 
 #: largest identified lifted plant (N nu columns): the identification costs ~2 nu N^2
 #: plant steps and the dense solve O((N nu)^3)
@@ -48,6 +49,8 @@ class LearnerContext:
         Communication step, s.
     limits : (lo, hi) or None
         The plant's input limits (arrays of n, may be infinite).
+    compiled : bool
+        Compile the step Jacobians to C (else the CasADi virtual machine).
     """
 
     plant_config: PlantConfig
@@ -56,6 +59,7 @@ class LearnerContext:
     rd: np.ndarray
     dt: float
     limits: tuple | None = None
+    compiled: bool = True
 
 
 def feedback_matrix(law: LearningLaw, n: int) -> np.ndarray | None:
@@ -75,7 +79,7 @@ class ModelLineariser:
     Jacobians that do not depend on the state (the arm's joint outputs) are computed once.
     """
 
-    def __init__(self, law: LearningLaw, ctx: LearnerContext) -> None:
+    def __init__(self, law: LearningLaw, ctx: LearnerContext, *, compiled: bool = True) -> None:
         pc = ctx.plant_config
         where = f"law {law.name!r}"
         if pc.model is None:
@@ -103,10 +107,10 @@ class ModelLineariser:
         self.dt = ctx.dt
         self.n_steps = ctx.r.shape[0] - 1
         self.n_substeps = pc.n_substeps
-        self._jac = self._step_jacobians()
+        self._jac = self._step_jacobians(compiled and ctx.compiled)
         self._c = self._constant_output_jacobian()
 
-    def _step_jacobians(self) -> RowEvaluator:
+    def _step_jacobians(self, compiled: bool) -> RowEvaluator | None:
         jac = step_jacobian_chain_function(self.model, self.n_substeps)
         n, nx, nu = self.n_steps, self.model.nx, self.model.nu
         mapped = jac.map(f"mb_jac_{self.model.name.lower()}_{n}", "serial", n, [2, 3], [])
@@ -116,13 +120,16 @@ class ModelLineariser:
                       "dt": np.empty(1), "xf": np.empty((n, nx)), "a": np.empty((n, nx, nx)),
                       "b": np.empty((n, nu, nx))}
         b = self._bufs
+        self._mapped = mapped
+        if not compiled:
+            return None
         flat = [b[k].reshape(-1) for k in ("x", "u", "p", "dt", "xf", "a", "b")]
         t0 = time.perf_counter()
         evaluator = RowEvaluator(mapped, flat[:4], flat[4:], compiled=True)
         if time.perf_counter() - t0 > 2.0:
             print(f"notice: compiled the step Jacobians of {self.model.name} for {n} steps "
                   f"({time.perf_counter() - t0:.0f} s, cached)", file=sys.stderr)
-        return evaluator
+        return evaluator if evaluator.compiled else None
 
     def _constant_output_jacobian(self) -> np.ndarray | None:
         m = self.model
@@ -152,7 +159,12 @@ class ModelLineariser:
         bufs["u"][:] = u[:n]
         bufs["p"][:] = self.p
         bufs["dt"][0] = self.dt
-        self._jac(0)
+        if self._jac is not None:
+            self._jac(0)
+        else:  # the CasADi virtual machine: (nx, N) blocks, column-major
+            _, a, b = self._mapped(bufs["x"].T, bufs["u"].T, self.p, self.dt)
+            bufs["a"][:] = np.asarray(a).T.reshape(n, nx, nx)
+            bufs["b"][:] = np.asarray(b).T.reshape(n, -1, nx)
         a = bufs["a"].transpose(0, 2, 1)
         b = bufs["b"].transpose(0, 2, 1)
         if self._c is not None:
@@ -191,15 +203,20 @@ def identified_model(law: LearningLaw, ctx: LearnerContext, n_signal: int,
     rows = list(range(2 * n if need_rates else n))
     g, info = identify_lifted_plant(ctx.plant, np.zeros((n_steps, nu)), ctx.dt,
                                     method=law.model_based.identification, outputs=rows)
-    nz = len(rows)
-    gz = g.reshape(n_steps, nz, n_steps * nu)
+    return DenseModel(dense_learning_plant(g, n_steps, len(rows), n_signal, kfb), n_steps), info
+
+
+def dense_learning_plant(g: np.ndarray, n_steps: int, nz: int, n_signal: int,
+                         kfb: np.ndarray | None) -> np.ndarray:
+    """The learning model from a dense lifted plant ``g`` (rows: ``nz`` outputs per sample,
+    positions then rates): closed under ``kfb`` if given, rows cut to ``n_signal``."""
+    nu = g.shape[1] // n_steps
     if kfb is not None:
         # u_k = f_k + Kfb z_k, z_k (k >= 1) is row block k-1 of G: u = (I + Kfb Z G)^-1 f
+        gz = g.reshape(n_steps, nz, n_steps * nu)
         loop = np.zeros((n_steps, nu, n_steps * nu))
         loop[1:] = np.einsum("ij,kjl->kil", kfb, gz[:-1])
         m = np.eye(n_steps * nu) + loop.reshape(n_steps * nu, -1)
         g = np.linalg.solve(m.T, g.T).T
-        gz = g.reshape(n_steps, nz, n_steps * nu)
-    model = DenseModel(np.ascontiguousarray(gz[:, :n_signal].reshape(n_steps * n_signal, -1)),
-                       n_steps)
-    return model, info
+    gz = g.reshape(n_steps, nz, n_steps * nu)
+    return np.ascontiguousarray(gz[:, :n_signal].reshape(n_steps * n_signal, -1))
