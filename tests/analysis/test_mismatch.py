@@ -119,3 +119,31 @@ def test_arm_nominal_model_is_monotonic_and_a_payload_breaks_positivity() -> Non
                                       max_samples=100)
     assert payload.mismatch["positivity"] < 0 and not payload.monotonic
     assert "m_pl" in " ".join(payload.assumptions)
+
+
+def test_predicted_errors_follow_the_experiment() -> None:
+    """The linearised iteration on the whole trial: its first error is the measured one
+    to first order, it decreases monotonically on the nominal arm and not with a payload
+    far beyond the feedback's reach (8 kg: measured divergence in the sweep)."""
+    import dataclasses
+
+    from ilc_cosim.analysis.model_based import predicted_errors
+    from ilc_cosim.master.experiment import run_experiment
+
+    cfg = builtin_experiment("paper-model-based")
+    law = next(x for x in cfg.laws if x.name == "norm_optimal")
+    short = dataclasses.replace(
+        cfg, plant=dataclasses.replace(cfg.plant, backend="casadi"),
+        trial=dataclasses.replace(cfg.trial, duration=1.0, step=0.002), laws=(law,),
+        iterations=3)
+    nominal = predicted_errors(short, law, 3, compiled=False)
+    measured = [np.linalg.norm(t.e) for t in
+                run_experiment(short, quiet=True, compiled=False).laws[0].trials]
+    # first trial: ~0.2 rad off the reference, so the linearisation is good to ~10 %
+    assert nominal[0] == pytest.approx(measured[0], rel=0.1)
+    assert np.all(np.diff(nominal) < 0) and np.all(np.diff(measured) < 0)
+    # the whole paper trial (the sweep's measured boundary lies between 2 and 4 kg)
+    light = predicted_errors(cfg, law, 6, plant_parameters={"m_pl": 1.0}, compiled=False)
+    heavy = predicted_errors(cfg, law, 6, plant_parameters={"m_pl": 8.0}, compiled=False)
+    assert np.all(np.diff(light) < 0)
+    assert not np.all(np.diff(heavy) < 0)

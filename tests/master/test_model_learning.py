@@ -211,3 +211,30 @@ def test_third_party_fmu_learned_with_its_identified_model(thirdparty_fmus) -> N
     assert np.all(np.diff(l2) < 0), l2
     assert np.all(np.diff(peak) < 0), peak
     assert peak[-1] < peak[0] / 100, peak  # measured: 3000x
+
+
+def test_closed_loop_identification_matches_the_lifted_feedback_formula() -> None:
+    """Pulses through whole trials of a parallel law identify the closed loop; closing the
+    exact open-loop lifted plant with u_k = f_k - Kfb z_k gives the same matrix."""
+    from ilc_cosim.master.model_learning.sources import (
+        dense_learning_plant,
+        feedback_matrix,
+        identify_by_trials,
+    )
+    from ilc_cosim.master.trial import TrialRunner
+
+    a, b, c = mass_spring()
+    law = {"name": "no", "type": "norm_optimal", "model": "identified",
+           "feedback": {"kp": 5.0, "kd": 2.0}}
+    cfg = parse_experiment(linear_experiment(law, velocities=("qd",)))
+    n = 30
+    zero = np.zeros((n + 1, 1))
+    runner = TrialRunner(LinearPlant(a, b, c), cfg.laws[0], zero, zero, 0.01,
+                         has_velocity=True)
+    g_cl, info = identify_by_trials(lambda u: runner.run(u, 0), n, 1, [0, 1])
+    expected = dense_learning_plant(lifted(a, b, c, n), n, 2, 2,
+                                    feedback_matrix(cfg.laws[0], 1))
+    # central differences of a linear plant: exact up to rounding / eps (~1e-13)
+    assert np.allclose(g_cl, expected, rtol=0, atol=1e-10 * np.max(np.abs(expected)))
+    assert info["causality_violation"] == 0.0 and info["trials"] == 2 * n
+    assert not np.allclose(expected, lifted(a, b, c, n), atol=1e-3)  # the loop matters

@@ -44,7 +44,7 @@ from ilc_cosim.reference import time_grid
 ROUNDING = 1e-10
 
 __all__ = ["ROUNDING", "MismatchCondition", "mismatch_condition", "lifted_pair",
-           "analyze_model_based_law", "analyze_identified_law"]
+           "analyze_model_based_law", "analyze_identified_law", "predicted_errors"]
 
 
 @dataclass(frozen=True)
@@ -249,3 +249,60 @@ def analyze_identified_law(config: ExperimentConfig, law: LearningLaw,
                    f"identified lifted plant ({info['method']!r}, {n_steps} steps) as both "
                    "model and plant", ("linear: the identified lifted plant about the zero "
                                        "input",))
+
+
+def predicted_errors(
+    config: ExperimentConfig, law: LearningLaw, trials: int, *,
+    plant_parameters: dict | None = None, compiled: bool = True,
+) -> np.ndarray:
+    """``||e_k||_2``, ``k = 1 .. trials``, of the linearised iteration on the whole trial.
+
+    Matrix-free (the learners' O(N) sweeps): the model and the plant linearised along the
+    reference, the first error ``e_1 = G_true u_ref`` (the closed loop from the zero
+    stored input, ``u_ref`` the plant's inverse-dynamics input), then
+    ``e_{k+1} = e_k - G_true du_k`` with the law's own update ``du_k`` on its model. Where
+    the worst-case condition (:func:`mismatch_condition`) is conservative, this says what
+    the experiment's own error does (to first order).
+    """
+    from ilc_cosim.master.model_learning import (
+        LearnerContext,
+        RiccatiSolver,
+        estimate_norm,
+    )
+    from ilc_cosim.master.model_learning.sources import ModelLineariser, feedback_matrix
+
+    pc = config.plant
+    spec = law.model_based
+    dt = config.trial.step
+    t = time_grid(config.trial.duration, dt)
+    values, rates = config.reference.evaluate(t)
+    order = [config.reference.signal_names.index(nm) for nm in pc.outputs]
+    r, rd = values[:, order], rates[:, order]
+    n = len(pc.outputs)
+    kfb = feedback_matrix(law, n)
+    true_params = dict(pc.parameters if plant_parameters is None else plant_parameters)
+    models, u_true = [], None
+    for params, overrides in ((pc.parameters, spec.model_parameters), (true_params, {})):
+        one = dataclasses.replace(law, model_based=dataclasses.replace(
+            spec, model_parameters=dict(overrides)))
+        ctx = LearnerContext(dataclasses.replace(pc, parameters=dict(params)), None, r, rd, dt)
+        lin = ModelLineariser(one, ctx, compiled=compiled)
+        x, u_true = lin.reference(r, rd)
+        a, b, c = lin.linearise(x, u_true)
+        models.append(lin.state_space(a, b, c, n, kfb))
+    model, plant = models
+    w = _weights(law, n)[:n]
+    e = plant.apply(u_true)  # e_1 = r - y(f = 0) = G_true (u_ref - 0), to first order
+    if spec.kind == "gradient":
+        beta = spec.step or 1.0 / estimate_norm(model, w)[0] ** 2
+        update = lambda err: beta * model.adjoint(w * err)  # noqa: E731
+    else:
+        rs = np.broadcast_to(np.asarray(spec.input_weights, float), (n,)) + (
+            0.0 if spec.input_penalty is None else np.asarray(spec.input_penalty, float))
+        solver = RiccatiSolver(model, w, rs)
+        update = solver.solve
+    out = [np.linalg.norm(e)]
+    for _ in range(trials - 1):
+        e = e - plant.apply(update(e))
+        out.append(np.linalg.norm(e))
+    return np.array(out)

@@ -55,7 +55,8 @@ def analysis_figure(report: ConvergenceReport, path: str | Path) -> Path:
     ax.set_xlabel("frequency f (Hz)")
     ax.set_ylabel("spectral radius / gain (-)")
     ax.set_title("per-trial factor by frequency", fontsize=9)
-    ax.legend(fontsize=7, loc="best")
+    if ax.get_legend_handles_labels()[0]:  # a model-based law has no frequency curves
+        ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     path = Path(path)
     with atomic_path(path) as tmp:

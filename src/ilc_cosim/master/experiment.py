@@ -201,7 +201,8 @@ class Experiment:
             from ilc_cosim.master.model_learning import LearnerContext, make_learner
 
             runner.learner = make_learner(law, LearnerContext(
-                cfg.plant, handle.plant, r[:, :n], rd[:, :n], dt, limits, self.compiled))
+                cfg.plant, handle.plant, r[:, :n], rd[:, :n], dt, limits, self.compiled,
+                run_trial=lambda u: runner.run(u, 0)))
         u_ff = np.zeros((len(t), n))
         trials: list[TrialResult] = []
         metrics: list[TrialMetrics] = []

@@ -127,10 +127,10 @@ def paper_figures(run: RunData, out_dir: str | Path) -> dict[str, Path]:
     signals = tracked + monitor
     fig, axes = plt.subplots(1, len(signals), figsize=(3.2 * len(signals), 3.2), squeeze=False)
     for ax, name in zip(axes[0], signals, strict=True):
-        for law in laws:
+        for j, law in enumerate(laws):  # one colour per law: max solid, rms dotted
             for col, style in (("max_abs_error", "-"), ("rms_error", ":")):
                 curve = run.curve(law, name, col)
-                ax.semilogy(np.arange(1, len(curve) + 1), curve, style,
+                ax.semilogy(np.arange(1, len(curve) + 1), curve, style, color=f"C{j % 10}",
                             label=f"{law} {'max' if col.startswith('max') else 'rms'}")
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("iteration")

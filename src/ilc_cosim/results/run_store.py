@@ -76,9 +76,10 @@ def _law_json(lr) -> dict:
     law = lr.law
     return {
         "name": law.name,
-        "type": "self_learning" if type(law.gains).__name__ == "SelfLearningGains" else "pd",
+        "type": law.type_name,
         "mode": law.mode,
-        "gains": _jsonable(law.gains),
+        "gains": (_jsonable(law.gains) if law.model_based is None
+                  else law.model_based.as_dict()),
         "lead": law.lead,
         "forgetting": law.forgetting,
         "q_filter": _jsonable(law.q_filter),

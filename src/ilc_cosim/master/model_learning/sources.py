@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -27,7 +29,7 @@ from ilc_cosim.plants.identify import identify_lifted_plant
 from ilc_cosim.plants.protocol import Plant
 
 __all__ = ["LearnerContext", "ModelLineariser", "identified_model", "feedback_matrix",
-           "dense_learning_plant"]
+           "dense_learning_plant", "identify_by_trials"]
 
 #: largest identified lifted plant (N nu columns): the identification costs ~2 nu N^2
 #: plant steps and the dense solve O((N nu)^3)
@@ -51,6 +53,10 @@ class LearnerContext:
         The plant's input limits (arrays of n, may be infinite).
     compiled : bool
         Compile the step Jacobians to C (else the CasADi virtual machine).
+    run_trial : callable or None
+        ``u_ff -> TrialResult``: one trial of the law from a stored input (the master's
+        trial runner, with the law's feedback, limits and isolation); identification
+        runs its pulses through it. None: pulses on ``plant`` step by step.
     """
 
     plant_config: PlantConfig
@@ -60,6 +66,7 @@ class LearnerContext:
     dt: float
     limits: tuple | None = None
     compiled: bool = True
+    run_trial: Callable[[np.ndarray], Any] | None = None
 
 
 def feedback_matrix(law: LearningLaw, n: int) -> np.ndarray | None:
@@ -201,9 +208,41 @@ def identified_model(law: LearningLaw, ctx: LearnerContext, n_signal: int,
     if need_rates and not pc.velocities:
         raise ConfigError(f"{where}: rate weights and feedback need plant.velocities")
     rows = list(range(2 * n if need_rates else n))
-    g, info = identify_lifted_plant(ctx.plant, np.zeros((n_steps, nu)), ctx.dt,
-                                    method=law.model_based.identification, outputs=rows)
+    if ctx.run_trial is not None:  # whole trials of the law: the closed loop directly
+        g, info = identify_by_trials(ctx.run_trial, n_steps, nu, rows)
+        kfb = None
+    else:
+        g, info = identify_lifted_plant(ctx.plant, np.zeros((n_steps, nu)), ctx.dt,
+                                        method=law.model_based.identification, outputs=rows)
     return DenseModel(dense_learning_plant(g, n_steps, len(rows), n_signal, kfb), n_steps), info
+
+
+def identify_by_trials(run_trial: Callable[[np.ndarray], Any], n_steps: int, nu: int,
+                       rows: list[int], eps: float = 1e-3) -> tuple[np.ndarray, dict]:
+    """The lifted map from the stored input to the outputs ``rows`` at the samples
+    ``1 .. N`` about the zero stored input, by central differences of whole trials with a
+    pulse ``+-eps`` on one input at one step (``2 N nu`` trials; what the master applies,
+    feedback and limits included). Rows before the pulse are set to zero (causality);
+    ``info["causality_violation"]`` is the largest change seen there."""
+    t0 = time.perf_counter()
+    nz = len(rows)
+    g = np.zeros((n_steps * nz, n_steps * nu))
+    u = np.zeros((n_steps + 1, nu))
+    violation = 0.0
+    for k in range(n_steps):
+        for j in range(nu):
+            pair = []
+            for sign in (1.0, -1.0):
+                u[k, j] = sign * eps
+                pair.append(run_trial(u).y[1:, rows])
+            u[k, j] = 0.0
+            col = ((pair[0] - pair[1]) / (2.0 * eps)).ravel()
+            violation = max(violation, float(np.max(np.abs(col[:k * nz]), initial=0.0)))
+            g[k * nz:, k * nu + j] = col[k * nz:]
+    info = {"method": "trials", "steps": 2 * n_steps * nu * n_steps,
+            "trials": 2 * n_steps * nu, "seconds": time.perf_counter() - t0,
+            "causality_violation": violation}
+    return g, info
 
 
 def dense_learning_plant(g: np.ndarray, n_steps: int, nz: int, n_signal: int,
