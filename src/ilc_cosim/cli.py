@@ -264,7 +264,7 @@ def _parser() -> argparse.ArgumentParser:
     run = add_parser("run", help="run an experiment (default: the paper's)")
     run.add_argument("experiment", nargs="?",
                      help="experiment TOML file or built-in name: paper (default), "
-                          "paper-literal")
+                          "paper-literal, paper-model-based")
     run.add_argument("--out", help="run directory (default: runs/<name>)")
     run.add_argument("--report-dir", help="report directory (default: reports/<name>)")
     run.add_argument("--no-report", action="store_true", help="skip report generation")
