@@ -65,7 +65,8 @@ def _model_based(law: LearningLaw) -> tuple[str, list[str]]:
     spec = law.model_based
     out = [f"model = {_value(spec.model)}"]
     for key in ("weights", "rate_weights", "input_weights", "input_penalty"):
-        if getattr(spec, key) is not None:
+        if getattr(spec, key) is not None and not (key == "input_weights"
+                                                   and spec.kind == "gradient"):
             out.append(f"{key} = {_value(list(getattr(spec, key)))}")
     if spec.step is not None:
         out.append(f"step = {_value(float(spec.step))}")

@@ -40,6 +40,7 @@ def test_defaults_and_modes() -> None:
     ({"type": "norm_optimal", "weights": [1.0, -1.0, 1.0]}, r"laws\[0\]\.weights"),
     ({"type": "norm_optimal", "model": "guess"}, r"model: expected one of"),
     ({"type": "gradient", "input_penalty": 1.0}, r"input_penalty: only used by"),
+    ({"type": "gradient", "input_weights": 1.0}, r"input_weights: only used by"),
     ({"type": "norm_optimal", "mode": "current"}, r"mode expected 'previous' or 'parallel'"),
     ({"type": "norm_optimal", "lead": 3}, r"unknown key 'lead'"),
     ({"type": "norm_optimal", "kp": 3.0}, r"unknown key 'kp'"),

@@ -102,6 +102,9 @@ class ModelBasedUpdate:
             if getattr(self, key) is not None:
                 object.__setattr__(self, key, as_gain_tuple(key, getattr(self, key),
                                                             positive=positive))
+        if self.kind == "gradient" and self.input_weights is not None:
+            raise ConfigError("input_weights: only used by norm_optimal and newton (the "
+                              "gradient law's step is 'step')")
         r = self.input_weights if self.input_weights is not None else (_DEFAULT_R[self.kind],)
         object.__setattr__(self, "input_weights", as_gain_tuple("input_weights", r))
         if self.kind == "gradient" and self.input_penalty is not None:
@@ -139,8 +142,9 @@ class ModelBasedUpdate:
     def as_dict(self) -> dict[str, Any]:
         """Plain-data view (for run records and reports)."""
         out: dict[str, Any] = {"kind": self.kind, "model": self.model,
-                               "weights": list(self.weights),
-                               "input_weights": list(self.input_weights)}
+                               "weights": list(self.weights)}
+        if self.kind != "gradient":
+            out["input_weights"] = list(self.input_weights)
         for key in ("rate_weights", "input_penalty", "step"):
             v = getattr(self, key)
             if v is not None:
