@@ -167,7 +167,7 @@ def _predictions(cfg, result) -> dict:
     le = linearise_experiment(cfg)
     out = {}
     for lr in result.laws:
-        if len(lr.metrics) < 2:
+        if len(lr.metrics) < 2 or lr.law.model_based is not None:  # no learning map
             continue
         first = first_input_change(cfg, lr.law)
         out[lr.law.name] = predicted_input_changes(le, lr.law, first,
@@ -388,7 +388,7 @@ def _parser() -> argparse.ArgumentParser:
     run = add_parser("run", help="run an experiment (default: the paper's)")
     run.add_argument("experiment", nargs="?",
                      help="experiment TOML file or built-in name: paper (default), "
-                          "paper-literal")
+                          "paper-literal, paper-model-based")
     run.add_argument("--out", help="run directory (default: runs/<name>)")
     run.add_argument("--report-dir", help="report directory (default: reports/<name>)")
     run.add_argument("--no-report", action="store_true", help="skip report generation")

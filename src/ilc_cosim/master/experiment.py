@@ -274,6 +274,12 @@ class Experiment:
             has_velocity=bool(cfg.plant.velocities), compiled=self.compiled,
             input_limits=limits,
         )
+        if law.model_based is not None:  # gradient / norm-optimal / Newton: a learner
+            from ilc_cosim.master.model_learning import LearnerContext, make_learner
+
+            runner.learner = make_learner(law, LearnerContext(
+                cfg.plant, handle.plant, r[:, :n], rd[:, :n], dt, limits, self.compiled,
+                run_trial=lambda u: runner.run(u, 0)))
         u_ff = np.zeros((len(t), n))
         if metrics:
             if progress.next_input is None:
