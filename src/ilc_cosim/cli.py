@@ -203,6 +203,28 @@ def _claim_into(cfg, out: Path, quiet: bool, trials: int = 100) -> None:
     print(f"claim table written to {out / 'claim.json'}")
 
 
+def _cmd_bandwidth(args: argparse.Namespace) -> int:
+    import json
+
+    from ilc_cosim.atomic import atomic_write_text
+    from ilc_cosim.report.bandwidth_figure import bandwidth_figure
+    from ilc_cosim.sweep.bandwidth import bandwidth_study
+
+    cfg = _experiment(args.experiment)
+    out = Path(args.out) if args.out else Path("runs") / cfg.name
+    out.mkdir(parents=True, exist_ok=True)
+    study = bandwidth_study(cfg, args.law, args.cutoffs, trials=args.trials)
+    atomic_write_text(out / "bandwidth.json", json.dumps(study, indent=1) + "\n")
+    bandwidth_figure(study, out / "bandwidth.png")
+    print(f"{'method':9} {'f_c (Hz)':>9} {'predicted':>10} {'observed':>9} "
+          f"{'final max|e|':>13} {'best':>10}")
+    for r in study["rows"]:
+        print(f"{r['method']:9} {r['cutoff']:9.3g} {r['predicted_rate']:10.5f} "
+              f"{r['late_rate']:9.5f} {r['final_error']:13.3e} {r['best_error']:10.3e}")
+    print(f"bandwidth study written to {out / 'bandwidth.json'} and {out / 'bandwidth.png'}")
+    return EXIT_OK
+
+
 def _cmd_claim(args: argparse.Namespace) -> int:
     cfg = _experiment(args.experiment)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
@@ -407,6 +429,21 @@ def _parser() -> argparse.ArgumentParser:
                           "protocols; about a minute) into claim.json and the report")
     _analysis_options(run)
     run.set_defaults(func=_cmd_run)
+
+    bandwidth = add_parser(
+        "bandwidth", help="the Q-filter trade-off of one law: predicted and observed rate "
+                          "and error over a range of cut-offs, for both filter methods")
+    bandwidth.add_argument("experiment", nargs="?",
+                           help="experiment TOML file or built-in name (default: paper)")
+    bandwidth.add_argument("--law", default="pd", help="the law to study (default pd)")
+    bandwidth.add_argument("--cutoffs", type=float, nargs="+",
+                           default=[0.5, 1.0, 2.0, 4.0, 8.0, 20.0, 50.0],
+                           help="Q-filter cut-offs, Hz")
+    bandwidth.add_argument("--trials", type=int, default=150,
+                           help="trials of each co-simulation (default 150)")
+    bandwidth.add_argument("--out", help="directory for bandwidth.json/.png "
+                                         "(default: runs/<name>)")
+    bandwidth.set_defaults(func=_cmd_bandwidth)
 
     claim = add_parser("claim", help="judge the paper's claim: is self-learning PD-ILC "
                                      "faster and more accurate than fixed-gain PD-ILC?")

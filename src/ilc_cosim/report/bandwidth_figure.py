@@ -1,0 +1,57 @@
+"""The Q-filter trade-off figure, drawn from ``bandwidth.json`` (renders only)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ilc_cosim.atomic import atomic_path
+
+__all__ = ["bandwidth_figure", "BANDWIDTH_TITLE"]
+
+BANDWIDTH_TITLE = ("The Q-filter trade-off: per cut-off, the learning rate the analysis "
+                   "predicts (lines) and the co-simulation shows (markers), and the error "
+                   "after the last trial (the floor where it settles); filtfilt's edges "
+                   "add growth that the DCT filter (a contraction) does not")
+
+
+def bandwidth_figure(study: dict, path: str | Path):
+    """Write the figure of a :func:`~ilc_cosim.sweep.bandwidth.bandwidth_study` result;
+    returns the matplotlib figure (closed) for inspection."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 4))
+    styles = {"dct": ("C0", "o", "DCT (contraction)"), "filtfilt": ("C3", "s", "filtfilt")}
+    for method, (color, marker, label) in styles.items():
+        rows = sorted((r for r in study["rows"] if r["method"] == method),
+                      key=lambda r: r["cutoff"])
+        if not rows:
+            continue
+        fc = np.array([r["cutoff"] for r in rows])
+        a0.semilogx(fc, [r["predicted_rate"] for r in rows], color=color, lw=1.4,
+                    label=f"{label}: predicted")
+        a0.semilogx(fc, [r["late_rate"] for r in rows], color=color, ls="none",
+                    marker=marker, label=f"{label}: observed")
+        a1.loglog(fc, [r["final_error"] for r in rows], color=color, marker=marker, lw=1.2,
+                  label=f"{label}: after trial {study['trials']}")
+        a1.loglog(fc, [r["best_error"] for r in rows], color=color, marker=marker, lw=0.8,
+                  ls=":", mfc="none", label=f"{label}: best trial")
+    a0.axhline(1.0, color="k", lw=0.6, ls="--")
+    a0.set_xlabel("Q-filter cut-off f_c (Hz)")
+    a0.set_ylabel("input change per trial, ratio (-)")
+    a0.set_title(f"law {study['law']}: learning rate (> 1: diverging)", fontsize=9)
+    a0.legend(fontsize=7, loc="best")
+    a1.set_xlabel("Q-filter cut-off f_c (Hz)")
+    a1.set_ylabel("max |e| over the joints (rad)")
+    a1.set_title("error left: the floor below, slow divergence above", fontsize=9)
+    a1.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return fig
