@@ -74,5 +74,26 @@ def test_paper_default_learns_and_stays_learned_over_500_trials(default_paper, n
         assert abs(e500.max_abs_error[j] - e250.max_abs_error[j]) <= \
             0.05 * e250.max_abs_error[j]
     # settled errors, measured: ilc 1.1e-5 .. 1.3e-5 rad; the paper's structure with its
-    # designed filter (pd, self_learning) 3.2e-5 .. 8.6e-5 rad
+    # designed filter (pd, self_learning) 4.3e-5 .. 1.1e-4 rad
     assert all(e500.max_abs_error[j] <= 1e-3 for j in JOINTS)
+
+
+def test_analysis_verdicts_match_the_long_runs() -> None:
+    """`ilc-cosim analyze` on the two experiments: every law of `paper` converges (the
+    500-trial runs above settle), both laws of `paper-literal` diverge at about the rate
+    the literal run shows (the analysis' 1.28 per trial against the observed input
+    changes' late ratio)."""
+    from ilc_cosim.analysis import analyze_experiment
+
+    for report in analyze_experiment(builtin_experiment("paper"), horizon=60):
+        assert report.verdict == "converges" and report.growth_rate < 1.0, report.law
+    literal = builtin_experiment("paper-literal")
+    reports = analyze_experiment(literal, horizon=60)
+    lr, _ = _run_law(literal, "pd", 30)
+    changes = np.array([m.input_change for m in lr.metrics[:-1]])
+    observed = np.median(changes[-8:] / changes[-9:-1])
+    for report in reports:
+        assert report.verdict == "diverges"
+        # the linearisation is about the reference while the literal run starts off it:
+        # measured 1.283 predicted against 1.275 observed over trials 20-29; 5 % margin
+        assert report.growth_rate == pytest.approx(observed, rel=0.05)
