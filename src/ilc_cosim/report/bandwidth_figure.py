@@ -32,18 +32,20 @@ def bandwidth_figure(study: dict, path: str | Path):
         if not rows:
             continue
         fc = np.array([r["cutoff"] for r in rows])
-        a0.semilogx(fc, [r["predicted_rate"] for r in rows], color=color, lw=1.4,
-                    label=f"{label}: predicted")
-        a0.semilogx(fc, [r["late_rate"] for r in rows], color=color, ls="none",
-                    marker=marker, label=f"{label}: observed")
+        a0.plot(fc, [r["predicted_rate"] - 1.0 for r in rows], color=color, lw=1.4,
+                label=f"{label}: predicted")
+        a0.plot(fc, [r["late_rate"] - 1.0 for r in rows], color=color, ls="none",
+                marker=marker, label=f"{label}: observed")
         a1.loglog(fc, [r["final_error"] for r in rows], color=color, marker=marker, lw=1.2,
                   label=f"{label}: after trial {study['trials']}")
         a1.loglog(fc, [r["best_error"] for r in rows], color=color, marker=marker, lw=0.8,
                   ls=":", mfc="none", label=f"{label}: best trial")
-    a0.axhline(1.0, color="k", lw=0.6, ls="--")
+    a0.set_xscale("log")
+    a0.set_yscale("symlog", linthresh=1e-3)  # growth of 1e-3 per trial stays visible
+    a0.axhline(0.0, color="k", lw=0.6, ls="--")
     a0.set_xlabel("Q-filter cut-off f_c (Hz)")
-    a0.set_ylabel("input change per trial, ratio (-)")
-    a0.set_title(f"law {study['law']}: learning rate (> 1: diverging)", fontsize=9)
+    a0.set_ylabel("rate per trial - 1 (-, symlog)")
+    a0.set_title(f"law {study['law']}: learning rate (> 0: diverging)", fontsize=9)
     a0.legend(fontsize=7, loc="best")
     a1.set_xlabel("Q-filter cut-off f_c (Hz)")
     a1.set_ylabel("max |e| over the joints (rad)")

@@ -35,8 +35,12 @@ def _observed(cfg: ExperimentConfig, trials: int) -> dict:
         lr = run_experiment(dataclasses.replace(cfg, iterations=trials), quiet=True).laws[0]
     errors = np.array([m.max_tracked_error for m in lr.metrics])
     changes = np.array([m.input_change for m in lr.metrics[:-1]])
+    # ratios of changes that rounding dominates say nothing (the stored input is exact to
+    # ~1e-16 of its size, the first change is of its size): keep changes > 1e-10 x first
+    above = changes > 1e-10 * changes[0] if len(changes) else changes.astype(bool)
+    n_above = int(np.argmin(above)) if not above.all() else len(changes)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratios = changes[1:] / changes[:-1]
+        ratios = changes[1:n_above] / changes[:n_above - 1]
     tail = ratios[-max(5, len(ratios) // 5):]
     tail = tail[np.isfinite(tail)]
     peak = max(max(m.peak_input.values()) for m in lr.metrics)
