@@ -18,6 +18,7 @@ design run forward and backward:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -29,6 +30,18 @@ __all__ = ["QFilter"]
 
 
 METHODS = ("dct", "filtfilt")
+
+
+@functools.lru_cache(maxsize=32)
+def _dct_gains(q: QFilter, n_samples: int, dt: float) -> np.ndarray:
+    from scipy.signal import freqz
+
+    b, a = q.coefficients(dt)
+    w = np.pi * np.arange(n_samples) / n_samples
+    _, h = freqz(b, a, worN=w)
+    gains = np.abs(h) ** 2
+    gains.setflags(write=False)
+    return gains
 
 
 @dataclass(frozen=True)
@@ -83,13 +96,9 @@ class QFilter:
         return b, a
 
     def dct_gains(self, n_samples: int, dt: float) -> np.ndarray:
-        """``|H(e^{j w_k})|^2`` at the DCT-II frequencies ``w_k = pi k / n_samples``."""
-        from scipy.signal import freqz
-
-        b, a = self.coefficients(dt)
-        w = np.pi * np.arange(n_samples) / n_samples
-        _, h = freqz(b, a, worN=w)
-        return np.abs(h) ** 2
+        """``|H(e^{j w_k})|^2`` at the DCT-II frequencies ``w_k = pi k / n_samples``
+        (computed once per filter, trial length and step; read-only)."""
+        return _dct_gains(self, int(n_samples), float(dt))
 
     def apply(self, signal: np.ndarray, dt: float) -> np.ndarray:
         """Filter ``signal`` (n_samples, n_signals) along time, zero phase."""
