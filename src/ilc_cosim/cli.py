@@ -149,22 +149,24 @@ def _analyze_into(cfg, out: Path, result=None) -> list:
             if lr.metrics and 1 in run.kept_iterations(lr.law.name):
                 first = run.trial(lr.law.name, 1)
                 along[lr.law.name] = (first.e, first.de)
-        predictions = _predictions(cfg, result)
-    reports = analyze_experiment(cfg, along=along) if cfg.plant.fmu is None else \
-        analyze_experiment(cfg)
+        from ilc_cosim.analysis import linearise_experiment
+
+        le = linearise_experiment(cfg)  # once, for the verdicts and the predictions
+        predictions = _predictions(cfg, result, le)
+        reports = analyze_experiment(cfg, along=along, linearised=le)
+    else:
+        reports = analyze_experiment(cfg)
     path = write_analysis(reports, out, predictions=predictions)
     print(format_table(reports))
     print(f"analysis written to {path}")
     return reports
 
 
-def _predictions(cfg, result) -> dict:
+def _predictions(cfg, result, le) -> dict:
     """Predicted input changes per law: the first change (one co-simulated trial)
     propagated by the law's learning map over the trials the run made."""
-    from ilc_cosim.analysis import linearise_experiment
     from ilc_cosim.analysis.prediction import first_input_change, predicted_input_changes
 
-    le = linearise_experiment(cfg)
     out = {}
     for lr in result.laws:
         if len(lr.metrics) < 2 or lr.law.model_based is not None:  # no learning map

@@ -19,15 +19,16 @@ def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[Converg
     """:func:`analyze_law` for every law of ``config``, sharing one linearisation.
 
     Keyword options are passed to :func:`analyze_law` (``TypeError`` for unknown ones):
-    ``horizon``, ``norm_tol``, ``n_frozen``, and ``along`` as a mapping law name ->
-    ``(e, de)`` of a recorded trial.
+    ``horizon``, ``norm_tol``, ``n_frozen``, ``along`` as a mapping law name ->
+    ``(e, de)`` of a recorded trial, and ``linearised`` (a
+    :class:`~ilc_cosim.analysis.conditions.LinearisedExperiment` to reuse).
     For a third-party FMU (``plant.fmu``) the lifted plant is identified instead
     (:func:`~ilc_cosim.analysis.fmu_linearise.analyze_fmu_law`, first ``max_samples``
     steps); its options are ``max_samples``, ``method``, ``eps``, ``u_nominal``,
     ``check``, ``seed``, defaulting to ``config.analysis`` (the TOML ``[analysis]`` table).
     """
     fmu_options = {"max_samples", "method", "eps", "u_nominal", "check", "seed"}
-    allowed = ({"norm_tol", "horizon", "n_frozen", "along"}
+    allowed = ({"norm_tol", "horizon", "n_frozen", "along", "linearised"}
                if config.plant.fmu is None else fmu_options)
     unknown = set(options) - allowed
     if unknown:
@@ -48,7 +49,7 @@ def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[Converg
                                 u_nominal=options.get("u_nominal"),
                                 max_samples=options.get("max_samples"))
                 for law in config.laws]
-    le = linearise_experiment(config)
+    le = options.pop("linearised", None) or linearise_experiment(config)
     along = options.pop("along", None) or {}
     return [analyze_law(config, law, linearised=le, along=along.get(law.name), **options)
             for law in config.laws]

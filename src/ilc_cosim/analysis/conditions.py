@@ -212,7 +212,7 @@ def _map_figures(tmap: LearningMap, horizon: int, norm_tol: float) -> dict[str, 
     return {"norm": norm, "growth": growth, "rho": rho}
 
 
-def map_figures(tmap: LearningMap, *, horizon: int = 100, norm_tol: float = 1e-3
+def map_figures(tmap: LearningMap, *, horizon: int = 60, norm_tol: float = 1e-3
                 ) -> dict[str, Any]:
     """``||T||_2``, the transient growth over ``horizon`` trials and ``rho(T)`` (exact
     when block triangular, else NaN) of a learning map."""
@@ -249,7 +249,7 @@ def analyze_law(
     law: LearningLaw,
     *,
     linearised: LinearisedExperiment | None = None,
-    horizon: int = 100,
+    horizon: int = 60,
     norm_tol: float = 1e-3,
     n_frozen: int = 11,
     along: tuple[np.ndarray, np.ndarray] | None = None,

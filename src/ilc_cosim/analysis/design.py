@@ -119,7 +119,7 @@ def filtered_rate(q: QFilter, omega: np.ndarray, radius: np.ndarray, dt: float,
 
 def design_bandwidth(
     le: LinearisedExperiment, law: LearningLaw, *, margin: float = 0.01, order: int = 2,
-    method: str = "dct", f_min: float = 0.01, horizon: int = 100, n_frozen: int = 11,
+    method: str = "dct", f_min: float = 0.01, horizon: int = 60, n_frozen: int = 11,
     f_low: float | None = None,
 ) -> BandwidthDesign:
     """The largest Q-filter cut-off for which ``law``'s map contracts with ``margin``.
@@ -232,7 +232,7 @@ class ExperimentDesign:
 
 
 def design_experiment(config, *, margin: float = 0.01, check_trials: int = 100,
-                      order: int = 2, method: str = "dct", horizon: int = 100,
+                      order: int = 2, method: str = "dct", horizon: int = 60,
                       quiet: bool = True) -> ExperimentDesign:
     """Design the Q-filter of every law of ``config`` (:func:`design_bandwidth`) and check
     the designed experiment by a co-simulation of ``check_trials`` trials (0: no check)."""

@@ -58,8 +58,8 @@ class TransientGrowth:
                 "trials": (k + 1).tolist(), "amplification": self.amplification[k].tolist()}
 
 
-def transient_growth(tmap: LearningMap, horizon: int = 100, *, block: int = 8,
-                     seed: int = 0, refine: int = 3) -> TransientGrowth:
+def transient_growth(tmap: LearningMap, horizon: int = 60, *, block: int = 6,
+                     seed: int = 0, refine: int = 2) -> TransientGrowth:
     """Estimate ``||T^k||`` for ``k = 1 .. horizon`` (see the module docstring).
 
     The peak is then refined by ``refine`` power iterations on ``(T^k)^T T^k`` at the
