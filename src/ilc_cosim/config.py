@@ -73,6 +73,14 @@ class PlantConfig:
         Path to any FMI 2.0/3.0 FMU (co-simulation or model exchange). A third-party FMU
         inherits nothing of the built-in arm: ``inputs`` and ``outputs`` are required,
         ``velocities`` and ``monitor`` default to empty.
+    ssp : str or None
+        Path to an SSP system of FMUs (``.ssp`` archive or ``SystemStructure.ssd``),
+        stepped as one plant (:class:`~ilc_cosim.plants.system_plant.SystemPlant`);
+        exclusive with ``model`` and ``fmu``. Names are system connectors or
+        ``"component.variable"``; ``inputs`` and ``outputs`` are required. A missing
+        file named after a built-in system (``arm_with_drives.ssp``) is built on demand.
+    master : {"gauss_seidel", "jacobi"}
+        The fixed-step master of an ``ssp`` system.
     backend : {"fmu", "casadi"}
         For a built-in model: step its generated FMU (default) or the CasADi model.
     fmi_version : int
@@ -132,6 +140,8 @@ class PlantConfig:
 
     model: str | None = "robot3r"
     fmu: str | None = None
+    ssp: str | None = None
+    master: str = "gauss_seidel"
     backend: str = "fmu"
     fmi_version: int = 2
     n_substeps: int = 1
@@ -155,21 +165,28 @@ class PlantConfig:
     def __post_init__(self) -> None:
         if self.isolated is None:  # third-party FMUs are isolated unless asked otherwise
             object.__setattr__(self, "isolated", self.fmu is not None)
-        if (self.model is None) == (self.fmu is None):
-            raise ConfigError("plant: give exactly one of 'model' or 'fmu'")
+        if sum(v is not None for v in (self.model, self.fmu, self.ssp)) != 1:
+            raise ConfigError("plant: give exactly one of 'model', 'fmu' or 'ssp'")
+        if self.master not in ("gauss_seidel", "jacobi"):
+            raise ConfigError(f"plant.master: expected 'gauss_seidel' or 'jacobi', "
+                              f"got {self.master!r}")
+        if self.ssp is not None and self.isolated:
+            raise ConfigError("plant.isolated: a system (ssp) runs its FMUs in-process; "
+                              "isolation is for a single FMU")
+        third_party = self.model is None
         for key, arm in _ARM_NAMES.items():
             value = getattr(self, key)
             if value is None:
-                if self.fmu is not None and key in ("inputs", "outputs"):
-                    raise ConfigError(f"plant.{key}: required for a third-party FMU (the "
-                                      "built-in arm's names are not inherited)")
-                value = arm if self.fmu is None else ()
+                if third_party and key in ("inputs", "outputs"):
+                    raise ConfigError(f"plant.{key}: required for a third-party FMU or "
+                                      "system (the built-in arm's names are not inherited)")
+                value = () if third_party else arm
             object.__setattr__(self, key, tuple(value))
         self._check_fmu_options()
         if self.backend not in ("fmu", "casadi"):
             raise ConfigError(f"plant.backend: expected 'fmu' or 'casadi', got {self.backend!r}")
-        if self.fmu is not None and self.backend != "fmu":
-            raise ConfigError("plant.backend: a third-party FMU needs backend = 'fmu'")
+        if self.model is None and self.backend != "fmu":
+            raise ConfigError("plant.backend: a third-party FMU or system needs backend = 'fmu'")
         if self.fmi_version not in (2, 3):
             raise ConfigError(f"plant.fmi_version: expected 2 or 3, got {self.fmi_version!r}")
         if not isinstance(self.n_substeps, int) or self.n_substeps < 1:
@@ -213,7 +230,7 @@ class PlantConfig:
         dup = {n for n in names if names.count(n) > 1}
         if dup:
             raise ConfigError(f"plant: output names used twice: {', '.join(sorted(dup))}")
-        if self.align_start and self.fmu is not None:
+        if self.align_start and self.model is None:
             need = len(self.outputs) + len(self.velocities)
             if len(self.start_variables) != need:
                 raise ConfigError(
@@ -703,13 +720,16 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
         "model", "fmu", "backend", "fmi_version", "n_substeps", "inputs", "outputs",
         "velocities", "monitor", "parameters", "start", "align_start", "start_variables",
         "isolated", "timeout", "input_limits", "memory_limit_mb", "interface", "solver",
-        "rtol",
+        "rtol", "ssp", "master",
     }
     check_keys(p, plant_keys, w)
     d = PlantConfig()
     fmu = _value(p, "fmu", str, w, None)
     if fmu is not None and not Path(fmu).is_absolute() and source not in ("<dict>", "<python>"):
         fmu = str((Path(source).parent / fmu).resolve())
+    ssp = _value(p, "ssp", str, w, None)
+    if ssp is not None and not Path(ssp).is_absolute() and source not in ("<dict>", "<python>"):
+        ssp = str((Path(source).parent / ssp).resolve())
     try:
         scales: dict[str, float] = {}
         names = {key: _signals(p, key, w, scales)
@@ -717,8 +737,10 @@ def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experim
         parameters = _parameter_values(p.get("parameters", {}), f"{w}.parameters")
         _expand_arrays(fmu, names, scales, parameters, w)
         plant = PlantConfig(
-            model=_value(p, "model", str, w, None if fmu else d.model),
+            model=_value(p, "model", str, w, None if (fmu or ssp) else d.model),
             fmu=fmu,
+            ssp=ssp,
+            master=_value(p, "master", str, w, d.master),
             backend=_value(p, "backend", str, w, d.backend),
             fmi_version=_value(p, "fmi_version", int, w, d.fmi_version),
             n_substeps=_value(p, "n_substeps", int, w, d.n_substeps),
@@ -827,7 +849,8 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
 
 #: experiments shipped with the package: name -> file in ``ilc_cosim/data``
 BUILTIN_EXPERIMENTS = {"paper": "paper.toml", "paper-literal": "paper_literal.toml",
-                       "paper-model-based": "paper_model_based.toml"}
+                       "paper-model-based": "paper_model_based.toml",
+                       "arm-drives": "arm_drives.toml"}
 
 
 def builtin_toml_text(name: str = "paper") -> str:

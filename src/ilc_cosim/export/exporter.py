@@ -49,7 +49,8 @@ def _check_options(fmi_version: int, n_substeps: int) -> None:
         raise ConfigError(f"n_substeps: expected an integer >= 1, got {n_substeps!r}")
 
 
-def _generate(model: PlantModel, fmi_version: int, n_substeps: int) -> _Sources:
+def _generate(model: PlantModel, fmi_version: int, n_substeps: int,
+              declare_dependencies: bool = False) -> _Sources:
     _check_options(fmi_version, n_substeps)
     layout = make_layout(model)
     functions = codegen.casadi_functions(model)
@@ -67,6 +68,7 @@ def _generate(model: PlantModel, fmi_version: int, n_substeps: int) -> _Sources:
         "modelDescription.xml": model_description_xml(
             model, layout, fmi_version=fmi_version, n_substeps=n_substeps,
             guid=_GUID_PLACEHOLDER, source_files=units if fmi_version == 2 else (),
+            declare_dependencies=declare_dependencies,
         ),
     }
     header_dir = codegen.fmi_header_dir()
@@ -111,6 +113,7 @@ def export_fmu(
     fmi_version: int = 2,
     n_substeps: int = 1,
     compiler: str | None = None,
+    declare_dependencies: bool = False,
 ) -> Path:
     """Export ``model`` as a co-simulation FMU.
 
@@ -134,6 +137,10 @@ def export_fmu(
         Default number of RK4 substeps per communication step (>= 1).
     compiler : str or None
         C compiler executable; default ``$CC``, then ``cc``, then ``gcc``.
+    declare_dependencies : bool
+        Declare the inputs and states each output depends on in ``<ModelStructure>``
+        (direct feedthrough, for a system master's algebraic-loop check); off by
+        default, which keeps the FMU's bytes unchanged.
 
     Returns
     -------
@@ -148,7 +155,7 @@ def export_fmu(
         If code generation or compilation fails.
     """
     out = Path(out_path)
-    src = _generate(model, fmi_version, n_substeps)
+    src = _generate(model, fmi_version, n_substeps, declare_dependencies)
     with tempfile.TemporaryDirectory(prefix="ilc_fmu_") as tmp:
         root = Path(tmp) / "fmu"
         for rel, text in src.files.items():

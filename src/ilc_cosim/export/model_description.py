@@ -176,6 +176,7 @@ def model_description_xml(
     n_substeps: int,
     guid: str,
     source_files: tuple[str, ...] = (),
+    declare_dependencies: bool = False,
 ) -> str:
     """Text of ``modelDescription.xml`` for the FMI 2.0 (co-simulation and model exchange) or
     3.0 (co-simulation) FMU.
@@ -194,6 +195,12 @@ def model_description_xml(
         FMI 2.0 ``guid`` / FMI 3.0 ``instantiationToken``.
     source_files : tuple of str
         C files under ``sources/`` to list (FMI 2.0 ``<SourceFiles>``).
+    declare_dependencies : bool
+        Declare on every output which inputs and states it depends on (the structural
+        sparsity of ``dy/du`` and ``dy/dx``), so that an importer can tell direct
+        feedthrough (a system master detecting algebraic loops) from state outputs.
+        Off by default: without it an output depends on every input (FMI's default),
+        and the FMU's bytes stay those of earlier versions.
     """
     variables = _variables(model, layout, n_substeps)
     units = sorted({v.unit for v in variables if v.unit})
@@ -244,7 +251,8 @@ def model_description_xml(
         index = {v.vr: v.vr for v in variables}
         lines += [_fmi3_variable(v) for v in variables]
     lines.append("  </ModelVariables>")
-    lines += _model_structure(variables, by_vr, index, fmi_version)
+    deps = _dependencies(model, layout) if declare_dependencies else None
+    lines += _model_structure(variables, by_vr, index, fmi_version, deps)
     lines.append("</fmiModelDescription>")
     return "\n".join(lines) + "\n"
 
@@ -273,8 +281,26 @@ def _fmi3_variable(v: _Var) -> str:
     )
 
 
+def _dependencies(model: PlantModel, layout: Layout) -> dict[int, list[int]]:
+    """Output value reference -> value references of the inputs and states it depends on
+    (structural non-zeros of the output Jacobians; a state output depends on nothing)."""
+    du = ca.jacobian(model.y, model.u).sparsity()
+    dx = ca.jacobian(model.y, model.x).sparsity()
+    out: dict[int, list[int]] = {}
+    for j in range(model.ny):
+        vr = layout.vr_y + j
+        states = [layout.state_vr[i] for i in range(model.nx) if dx.has_nz(j, i)]
+        if states == [vr]:  # the output is a continuous state: a known, no dependency
+            out[vr] = []
+            continue
+        out[vr] = ([layout.vr_u + i for i in range(model.nu) if du.has_nz(j, i)]
+                   + [s for s in states if s != vr])
+    return out
+
+
 def _model_structure(
-    variables: list[_Var], by_vr: dict[int, _Var], index: dict[int, int], fmi_version: int
+    variables: list[_Var], by_vr: dict[int, _Var], index: dict[int, int], fmi_version: int,
+    deps: dict[int, list[int]] | None = None,
 ) -> list[str]:
     outputs = [v for v in variables if v.causality == "output"]
     derivs = [v for v in variables if v.derivative is not None]
@@ -289,11 +315,19 @@ def _model_structure(
         for tag, group in (("Outputs", outputs), ("Derivatives", derivs),
                            ("InitialUnknowns", initial_vars)):
             lines.append(f"    <{tag}>")
-            lines += [f'      <Unknown index="{index[v.vr]}"/>' for v in group]
+            lines += [f'      <Unknown index="{index[v.vr]}"{_deps(v, deps, index, tag)}/>'
+                      for v in group]
             lines.append(f"    </{tag}>")
     else:
         for tag, group in (("Output", outputs), ("ContinuousStateDerivative", derivs),
                            ("InitialUnknown", initial_vars)):
-            lines += [f'    <{tag} valueReference="{v.vr}"/>' for v in group]
+            lines += [f'    <{tag} valueReference="{v.vr}"{_deps(v, deps, index, tag)}/>'
+                      for v in group]
     lines.append("  </ModelStructure>")
     return lines
+
+
+def _deps(v: _Var, deps: dict[int, list[int]] | None, index: dict[int, int], tag: str) -> str:
+    if deps is None or tag not in ("Outputs", "Output") or v.vr not in deps:
+        return ""
+    return f' dependencies="{" ".join(str(index[d]) for d in deps[v.vr])}"'

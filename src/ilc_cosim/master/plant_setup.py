@@ -41,7 +41,7 @@ def start_values(
         return values
     if r0 is None or rd0 is None:
         raise ConfigError("plant.align_start needs the reference at t = 0")
-    if cfg.fmu is not None:
+    if cfg.model is None:  # a third-party FMU or a system: start variables by name
         names = cfg.start_variables
         given = list(r0) + (list(rd0) if cfg.velocities else [])
     else:
@@ -71,7 +71,7 @@ def check_parameters(cfg: PlantConfig, model: object = None) -> None:
     ConfigError
         Naming the parameter, the range expected and the value.
     """
-    if cfg.fmu is not None:
+    if cfg.model is None:
         # values may be lists (FMI 3 array parameters, set whole)
         bad = {k: v for k, v in cfg.parameters.items()
                if not np.all(np.isfinite(np.asarray(v, dtype=float)))}
@@ -97,6 +97,16 @@ def open_plant(
     """
     from ilc_cosim.model import load_builtin_model
 
+    if cfg.ssp is not None:  # a system of FMUs (SSP)
+        from ilc_cosim.master.system_setup import open_system
+
+        check_parameters(cfg)
+        plant, info = open_system(cfg, start_values(cfg, r0, rd0))
+        try:
+            yield PlantHandle(plant, info)
+        finally:
+            plant.close()
+        return
     builtin = cfg.fmu is None
     # the symbolic model is built only when needed: to simulate it, to check start values
     # against its states, or parameter values against its declared ranges (the FMU alone

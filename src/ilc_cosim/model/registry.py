@@ -12,7 +12,8 @@ from ilc_cosim.model.plant_model import PlantModel
 
 __all__ = ["builtin_model_names", "load_builtin_model", "builtin_model_source"]
 
-_BUILTIN = {"robot3r": "casadi_models.robot3r"}
+_BUILTIN = {"robot3r": "casadi_models.robot3r", "dc_drive": "casadi_models.dc_drive",
+            "encoder": "casadi_models.encoder"}
 
 
 def builtin_model_names() -> tuple[str, ...]:

@@ -118,6 +118,9 @@ def format_summary(s: RunSummary) -> str:
     """The text ``ilc-cosim show`` prints."""
     plant = s.plant
     what = plant.get("model") or plant.get("kind", "?")
+    if plant.get("kind") == "system":
+        what += f" (system {Path(str(plant.get('ssp'))).name}, {plant.get('master')}, " \
+                f"sha256 {str(plant.get('sha256'))[:12]})"
     if plant.get("fmu"):
         what += f" (FMU {Path(plant['fmu']).name}, sha256 {str(plant.get('sha256'))[:12]})"
     state = s.status + (" (being written now)" if s.being_written else

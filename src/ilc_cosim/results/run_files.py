@@ -185,8 +185,11 @@ def experiment_to_dict(cfg: ExperimentConfig) -> dict[str, Any]:
         "align_start": p.align_start, "start_variables": list(p.start_variables),
         "isolated": p.isolated, "timeout": p.timeout,
     }
-    plant.update({"model": p.model} if p.model is not None
-                 else {"fmu": str(Path(p.fmu).resolve())})
+    if p.ssp is not None:
+        plant.update(ssp=str(Path(p.ssp).resolve()), master=p.master)
+    else:
+        plant.update({"model": p.model} if p.model is not None
+                     else {"fmu": str(Path(p.fmu).resolve())})
     reference: dict[str, Any] = {"constants": dict(cfg.reference.constants)}
     if cfg.reference.csv_path is not None:
         reference["csv"] = str(Path(cfg.reference.csv_path).resolve())
