@@ -139,7 +139,7 @@ def _analyze_into(cfg, out: Path, result=None) -> list:
     from ilc_cosim.analysis import analyze_experiment, format_table, write_analysis
 
     along, predictions = None, None
-    if result is not None and cfg.plant.fmu is None:
+    if result is not None and cfg.plant.model is not None:
         from ilc_cosim.results.run_data import load_run
 
         run = load_run(out)
@@ -150,7 +150,7 @@ def _analyze_into(cfg, out: Path, result=None) -> list:
                 first = run.trial(lr.law.name, 1)
                 along[lr.law.name] = (first.e, first.de)
         predictions = _predictions(cfg, result)
-    reports = analyze_experiment(cfg, along=along) if cfg.plant.fmu is None else \
+    reports = analyze_experiment(cfg, along=along) if cfg.plant.model is not None else \
         analyze_experiment(cfg)
     path = write_analysis(reports, out, predictions=predictions)
     print(format_table(reports))

@@ -28,19 +28,19 @@ def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[Converg
     """
     fmu_options = {"max_samples", "method", "eps", "u_nominal", "check", "seed"}
     allowed = ({"norm_tol", "horizon", "n_frozen", "along"}
-               if config.plant.fmu is None else fmu_options)
+               if config.plant.model is not None else fmu_options)
     unknown = set(options) - allowed
     if unknown:
         raise TypeError(f"analyze_experiment: unexpected keyword(s) {sorted(unknown)}")
-    if config.plant.fmu is None and any(law.model_based is not None for law in config.laws):
+    if config.plant.model is not None and any(law.model_based is not None for law in config.laws):
         # model-based laws: their mismatch condition; the PD-type laws as below
         pd_laws = tuple(law for law in config.laws if law.model_based is None)
         pd_reports = iter(analyze_experiment(dataclasses.replace(config, laws=pd_laws),
                                              **options) if pd_laws else [])
         return [analyze_model_based_law(config, law) if law.model_based is not None
                 else next(pd_reports) for law in config.laws]
-    if config.plant.fmu is not None:
-        # no symbolic model: one identified lifted plant shared by the laws (short trials)
+    if config.plant.model is None:
+        # no symbolic model (an FMU or a system): one identified lifted plant shared by the laws (short trials)
         identified = identify_experiment(config, **options)
         return [analyze_identified_law(config, law, identified)
                 if law.model_based is not None else

@@ -27,6 +27,15 @@ def _block_gain(k: np.ndarray, g: np.ndarray) -> np.ndarray:
     return np.einsum("kij,kjc->kic", k, g.reshape(n, nz, -1)).reshape(n * nu, -1)
 
 
+def _lead_gain(k: np.ndarray, g: np.ndarray, lead: int) -> np.ndarray:
+    """``u_k`` <- ``K_s z_s`` with ``s = min(k + lead, N)`` (``z_s``: row block ``s - 1``
+    of ``g``), for any ``lead >= 1``."""
+    n, nu, nz = k.shape[0] - 1, k.shape[1], k.shape[2]
+    s = np.minimum(np.arange(n) + lead, n)
+    rows = g.reshape(n, nz, -1)[s - 1]
+    return np.einsum("kij,kjc->kic", k[s], rows).reshape(n * nu, -1)
+
+
 def finite_difference_rates(g_pos: np.ndarray, n: int, dt: float) -> np.ndarray:
     """``G`` of ``z = [e; de]`` when ``de`` is the master's backward difference.
 
@@ -52,20 +61,22 @@ def dense_trial_operator(
         Incremental gains at the samples ``0 .. N`` (:func:`gain_matrices`).
     current, previous : bool
     lead : int
-        0 or 1.
+        Samples of lead (>= 0) of the previous-trial error: ``u_k`` learns from ``z`` at
+        sample ``min(k + lead, N)`` (the master repeats the last sample at the tail).
     """
     n, nu, nz = K.shape[0] - 1, K.shape[1], K.shape[2]
     if g.shape != (n * nz, n * nu):
         raise ConfigError(f"dense_trial_operator: expected G of shape {(n * nz, n * nu)}, "
                           f"got {g.shape}")
-    if lead not in (0, 1):
-        raise ConfigError(f"dense_trial_operator: lead expected 0 or 1, got {lead!r}")
+    if isinstance(lead, bool) or not isinstance(lead, int) or lead < 0:
+        raise ConfigError(f"dense_trial_operator: lead expected an integer >= 0, got {lead!r}")
     eye = np.eye(n * nu)
     # z at t_k (k = 0..N-1) as a function of u: the shifted G (z_0 is a fixed point)
     kg_now = _block_gain(K[:n], _shift(g, nz))
     t = eye.copy()
     if previous:
-        t = t - (_block_gain(K[1:], g) if lead == 1 else kg_now)
+        t = t - (_block_gain(K[1:], g) if lead == 1 else kg_now if lead == 0
+                 else _lead_gain(K, g, lead))
     if current:
         t = np.linalg.solve(eye + kg_now, t)
     return t

@@ -66,7 +66,7 @@ class SweepResult:
 
 def _prepare(plan: SweepPlan) -> None:
     plant = plan.config.plant
-    if plant.fmu is None and plant.backend == "fmu":
+    if plant.model is not None and plant.backend == "fmu":
         from ilc_cosim.export import ensure_fmu
 
         ensure_fmu(plant.model, fmi_version=plant.fmi_version, n_substeps=plant.n_substeps)

@@ -111,7 +111,7 @@ def _base_experiment(spec: SweepSpec) -> tuple[dict, str, ExperimentConfig]:
 # -- base values and checks -------------------------------------------------------------
 
 def _builtin(cfg: ExperimentConfig):
-    if cfg.plant.fmu is not None:
+    if cfg.plant.model is None:
         return None
     from ilc_cosim.model import load_builtin_model
 
