@@ -40,7 +40,8 @@ def analyze_experiment(config: ExperimentConfig, **options: Any) -> list[Converg
         return [analyze_model_based_law(config, law) if law.model_based is not None
                 else next(pd_reports) for law in config.laws]
     if config.plant.model is None:
-        # no symbolic model (an FMU or a system): one identified lifted plant shared by the laws (short trials)
+        # no symbolic model (an FMU or a system): one identified lifted plant shared by
+        # the laws (short trials)
         identified = identify_experiment(config, **options)
         return [analyze_identified_law(config, law, identified)
                 if law.model_based is not None else
