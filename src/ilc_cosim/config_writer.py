@@ -34,6 +34,12 @@ def _value(v: object) -> str:
     raise TypeError(f"experiment_toml: cannot write {type(v).__name__} {v!r}")
 
 
+def _key(name: str) -> str:
+    """A TOML key: bare when it can be (``q1``), quoted otherwise (``"arm.q1"``)."""
+    bare = name.replace("_", "a").replace("-", "a")
+    return name if bare.isalnum() and bare.isascii() else json.dumps(name)
+
+
 def _comment(text: str | None) -> list[str]:
     return [f"# {line}".rstrip() for line in text.splitlines()] if text else []
 
@@ -42,6 +48,8 @@ def _plant(p: PlantConfig) -> list[str]:
     out = ["[plant]"]
     if p.fmu is not None:
         out.append(f"fmu = {_value(p.fmu)}")
+    elif p.ssp is not None:
+        out += [f"ssp = {_value(p.ssp)}", f"master = {_value(p.master)}"]
     else:
         out += [f"model = {_value(p.model)}", f"backend = {_value(p.backend)}",
                 f"fmi_version = {p.fmi_version}", f"n_substeps = {p.n_substeps}"]
@@ -57,7 +65,8 @@ def _plant(p: PlantConfig) -> list[str]:
     for name in ("parameters", "start"):
         table: Mapping[str, float] = getattr(p, name)
         if table:
-            out += ["", f"[plant.{name}]"] + [f"{k} = {_value(float(v))}" for k, v in table.items()]
+            out += ["", f"[plant.{name}]"] + [f"{_key(k)} = {_value(float(v))}"
+                                              for k, v in table.items()]
     return out
 
 
@@ -127,7 +136,7 @@ def experiment_toml(cfg: ExperimentConfig, *, header: str | None = None,
     if ref.constants:
         out += ["", "[reference.constants]"] + [f"{k} = {_value(float(v))}"
                                                  for k, v in ref.constants.items()]
-    out += ["", "[reference.signals]"] + [f"{k} = {_value(v)}" for k, v in
+    out += ["", "[reference.signals]"] + [f"{_key(k)} = {_value(v)}" for k, v in
                                           ref.expressions.items()]
     stop = cfg.stop
     out += ["", "[stop]", f"divergence_factor = {_value(float(stop.divergence_factor))}"]

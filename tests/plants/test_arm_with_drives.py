@@ -130,3 +130,17 @@ def test_plant_config_keeps_ssp_exclusive() -> None:
         parse_experiment({**base, "plant": {**plant, "master": "newton"}}, "<dict>")
     with pytest.raises(ConfigError, match=r"plant\.inputs: required"):
         parse_experiment({**base, "plant": {"ssp": "x.ssp", "outputs": ["a.y"]}}, "<dict>")
+
+
+def test_experiment_toml_writes_the_system_plant_back() -> None:
+    """The writer quotes dotted names (``"arm.m_pl"``) and keeps ``ssp`` and ``master``."""
+    import tomllib
+
+    from ilc_cosim.config_writer import experiment_toml
+
+    cfg = builtin_experiment("arm-drives")
+    text = experiment_toml(cfg)
+    assert '"drive1.i_0" = 26.870358' in text
+    back = parse_experiment(tomllib.loads(text), cfg.source)
+    assert back.plant == cfg.plant
+    assert back.laws == cfg.laws
