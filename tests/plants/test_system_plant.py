@@ -259,3 +259,24 @@ def test_unknown_mapped_names_are_refused(chain: Path) -> None:
         SystemPlant(chain, inputs=["u", "lag.u"], outputs=["y"])
     with pytest.raises(ConfigError, match=r"parameter 'nope\.k'"):
         SystemPlant(chain, inputs=["u"], outputs=["y"], parameters={"nope.k": 1.0})
+
+
+@pytest.mark.parametrize("master", ["gauss_seidel", "jacobi"])
+def test_python_master_hot_path_allocates_nothing(chain: Path, master: str) -> None:
+    """Memory does not grow with the steps (the measure of tests/export/test_robot_fmu.py)."""
+    import tracemalloc
+
+    with SystemPlant(chain, inputs=["u"], outputs=["y", "lag.y"], master=master) as plant:
+        u, y = np.array([1.0]), np.zeros(2)
+        for _ in range(100):  # warm up
+            plant.step(u, DT)
+            plant.read(y)
+        tracemalloc.start()
+        before = tracemalloc.take_snapshot()
+        for _ in range(2000):
+            plant.step(u, DT)
+            plant.read(y)
+        after = tracemalloc.take_snapshot()
+        tracemalloc.stop()
+    grown = sum(s.size_diff for s in after.compare_to(before, "filename"))
+    assert grown < 2000  # bytes, independent of the number of steps

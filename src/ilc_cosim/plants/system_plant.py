@@ -16,7 +16,8 @@ At t = 0 (after every reset) all links are propagated once in topological order.
 a C compiler and co-simulation components of Float64 signals, the master runs in C
 (:mod:`ilc_cosim.plants.system_native`) and the compiled ILC trial loop drives the
 system as one FMU; otherwise in Python (same calls in the same order: the same
-numbers). Neither allocates per step.
+numbers). Neither allocates per step (the Python master moves values with ``np.take``
+into preallocated views, ``mode="clip"``: unbuffered).
 """
 
 from __future__ import annotations
@@ -297,7 +298,9 @@ class SystemPlant:
         self._links = [(self._comps[self._index[lk.dst.component]],
                         self._comps[self._index[lk.dst.component]].inputs.index(lk.dst.name),
                         self._flat[lk.src.label]) for lk in graph.links]
-        self._ft_links = [self._links[j] for j in graph.feedthrough]
+        # per feedthrough link: (target comp, a one-element view of its input, source index)
+        self._ft_links = [(comp, comp.u[k:k + 1], np.array([src], dtype=np.intp))
+                          for comp, k, src in (self._links[j] for j in graph.feedthrough)]
         self._ext_ft = [c for c in self._comps if c.ext_index.size and c.feedthrough]
         self._readers = [c for c in self._comps
                          if any(p.component == c.name for p in ext_out)]
@@ -360,7 +363,7 @@ class SystemPlant:
         """Write the system outputs into ``out`` (shape ``(n_outputs,)``), in place."""
         for c in self._readers:
             c.plant.read(c.y)
-        np.take(self._y_all, self._y_out_index, out=out)
+        np.take(self._y_all, self._y_out_index, out=out, mode="clip")
 
     def step(self, u: np.ndarray, dt: float) -> None:
         """Apply ``u`` (held) and advance every component by ``dt`` seconds."""
@@ -374,7 +377,7 @@ class SystemPlant:
         y_all = self._y_all
         for c in self._comps:
             if c.ext_index.size:
-                np.take(u, c.ext_index, out=c.u_ext)
+                np.take(u, c.ext_index, out=c.u_ext, mode="clip")
         for c in self._ext_ft:  # feedthrough of a new system input, as the C master sees it
             c.plant.set_inputs(c.u)
             c.plant.read(c.y)
@@ -384,14 +387,14 @@ class SystemPlant:
             for c in self._order:
                 c.plant.read(c.y)
             for c in self._comps:
-                np.take(y_all, c.link_src, out=c.u_linked)
+                np.take(y_all, c.link_src, out=c.u_linked, mode="clip")
         else:
             for c in self._order:
-                np.take(y_all, c.link_src, out=c.u_linked)
+                np.take(y_all, c.link_src, out=c.u_linked, mode="clip")
                 c.plant.step(c.u, dt)
                 c.plant.read(c.y)
-            for comp, k, s in self._ft_links:
-                comp.u[k] = y_all[s]
+            for comp, view, src in self._ft_links:
+                np.take(y_all, src, out=view, mode="clip")
                 comp.plant.set_inputs(comp.u)
                 comp.plant.read(comp.y)
 

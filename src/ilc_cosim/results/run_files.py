@@ -83,6 +83,16 @@ def _law_json(law, verdict) -> dict:
     }
 
 
+
+def _plant_json(plant) -> dict:
+    """The plant configuration; the fields of a system plant (``ssp``, ``master``) only
+    for a system, so run.json of other plants is what it was before systems existed."""
+    out = jsonable(plant)
+    if plant.ssp is None:
+        out.pop("ssp", None)
+        out.pop("master", None)
+    return out
+
 def run_json(header: RunHeader, verdicts: dict, warnings: list[str], *, status: str,
              created: str | None = None, resumed: list[str] | None = None) -> dict:
     """The content of ``run.json``.
@@ -107,7 +117,7 @@ def run_json(header: RunHeader, verdicts: dict, warnings: list[str], *, status: 
         "resumed": list(resumed or []),
         "source": cfg.source,
         "config": {
-            "plant": jsonable(cfg.plant),
+            "plant": _plant_json(cfg.plant),
             "trial": jsonable(cfg.trial),
             "reference": {
                 "signals": dict(cfg.reference.expressions),
