@@ -139,7 +139,7 @@ def _analyze_into(cfg, out: Path, result=None) -> list:
     from ilc_cosim.analysis import analyze_experiment, format_table, write_analysis
 
     along, predictions = None, None
-    if result is not None and cfg.plant.fmu is None:
+    if result is not None and cfg.plant.model is not None:
         from ilc_cosim.results.run_data import load_run
 
         run = load_run(out)

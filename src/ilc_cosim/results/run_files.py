@@ -83,6 +83,16 @@ def _law_json(law, verdict) -> dict:
     }
 
 
+
+def _plant_json(plant) -> dict:
+    """The plant configuration; the fields of a system plant (``ssp``, ``master``) only
+    for a system, so run.json of other plants is what it was before systems existed."""
+    out = jsonable(plant)
+    if plant.ssp is None:
+        out.pop("ssp", None)
+        out.pop("master", None)
+    return out
+
 def run_json(header: RunHeader, verdicts: dict, warnings: list[str], *, status: str,
              created: str | None = None, resumed: list[str] | None = None) -> dict:
     """The content of ``run.json``.
@@ -107,7 +117,7 @@ def run_json(header: RunHeader, verdicts: dict, warnings: list[str], *, status: 
         "resumed": list(resumed or []),
         "source": cfg.source,
         "config": {
-            "plant": jsonable(cfg.plant),
+            "plant": _plant_json(cfg.plant),
             "trial": jsonable(cfg.trial),
             "reference": {
                 "signals": dict(cfg.reference.expressions),
@@ -185,8 +195,11 @@ def experiment_to_dict(cfg: ExperimentConfig) -> dict[str, Any]:
         "align_start": p.align_start, "start_variables": list(p.start_variables),
         "isolated": p.isolated, "timeout": p.timeout,
     }
-    plant.update({"model": p.model} if p.model is not None
-                 else {"fmu": str(Path(p.fmu).resolve())})
+    if p.ssp is not None:
+        plant.update(ssp=str(Path(p.ssp).resolve()), master=p.master)
+    else:
+        plant.update({"model": p.model} if p.model is not None
+                     else {"fmu": str(Path(p.fmu).resolve())})
     reference: dict[str, Any] = {"constants": dict(cfg.reference.constants)}
     if cfg.reference.csv_path is not None:
         reference["csv"] = str(Path(cfg.reference.csv_path).resolve())
