@@ -28,7 +28,7 @@ STAGES = (
     ("analysis",),
     ("sweep",),
     ("report",),
-    ("cli", "__init__"),
+    ("cli", "cli_parser", "cli_output", "__init__"),
 )
 RANK = {name: i for i, names in enumerate(STAGES) for name in names}
 

@@ -3,7 +3,11 @@
 Exit codes: 0 success; 1 a law diverged (or a check failed); 2 bad input (configuration,
 FMU, files, output folders), 3 an FMU failed (verdict ``fmu_error``: an FMI error, a
 crash, a hang, ``exit()``), 130 interrupted (Ctrl-C; completed trials are saved). Every
-failure is one line on stderr; ``--debug`` adds the traceback.
+failure is one line on stderr; ``--debug`` adds the traceback. Warnings are printed once
+each, as ``warning: ...`` lines (:mod:`ilc_cosim.cli_output`). The arguments and their
+conventions (``--out`` is always the directory written, ``--overwrite`` wherever something
+would be replaced) are in :mod:`ilc_cosim.cli_parser`. A bare ``ilc-cosim`` prints the
+help and exits 0.
 """
 
 from __future__ import annotations
@@ -14,11 +18,34 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
+from ilc_cosim.cli_output import WarningPrinter, printed_warnings
+from ilc_cosim.cli_parser import build_parser
 from ilc_cosim.exceptions import ConfigError, FmuFailure, IlcError, RunInterrupted
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_FMU, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 __all__ = ["main"]
+
+#: the warnings of the command being run (printed once each; see cli_output)
+_PRINTER = WarningPrinter()
+
+
+def _refuse_replacing(paths, overwrite: bool) -> None:
+    """The one overwrite rule: an existing file among ``paths`` is replaced only with
+    ``--overwrite``.
+
+    Raises
+    ------
+    ConfigError
+        Naming the first existing path.
+    """
+    for path in paths:
+        if Path(path).exists() and not overwrite:
+            raise ConfigError(f"{path}: exists; pass --overwrite to replace it")
+
+
+def _deprecated(old: str, new: str) -> None:
+    print(f"warning: {old} is deprecated; use {new}", file=sys.stderr)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -41,10 +68,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         from ilc_cosim.config import OutputConfig
 
-        cfg = dataclasses.replace(
-            cfg, iterations=cfg.iterations if args.iterations is None else args.iterations,
-            output=OutputConfig(args.store) if args.store else cfg.output)
+        try:
+            output = OutputConfig(args.store) if args.store else cfg.output
+        except ConfigError as exc:
+            raise ConfigError(f"--store {args.store!r}: {exc}") from None
+        try:
+            cfg = dataclasses.replace(
+                cfg, iterations=cfg.iterations if args.iterations is None else args.iterations,
+                output=output)
+        except ConfigError as exc:
+            raise ConfigError(f"--iterations {args.iterations}: {exc}") from None
     report_dir = Path(args.report_dir) if args.report_dir else Path("reports") / cfg.name
+    if not args.no_report and not args.resume:
+        _refuse_replacing([report_dir / "report.html", report_dir / "report.pdf"],
+                          args.overwrite)
     if store is None:
         _preflight(cfg, out, args.overwrite, () if args.no_report else (report_dir,))
     try:
@@ -57,6 +94,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"interrupted: completed trials saved to {out}{kept}; continue with "
               f"ilc-cosim run --resume {out}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    _PRINTER.flush()
     print(f"run written to {out}")
     if not args.no_analysis:
         _analyze_into(cfg, out, result)
@@ -122,19 +160,6 @@ def _with_analysis_options(cfg, args: argparse.Namespace):
     return dataclasses.replace(cfg, analysis=analysis)
 
 
-def _analysis_options(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("identification of a third-party FMU (overrides [analysis])")
-    g.add_argument("--horizon", type=int, help="steps identified (default 300)")
-    g.add_argument("--method", choices=("auto", "batched", "state", "pulse"),
-                   help="identification method (default auto)")
-    g.add_argument("--operating-point", type=float, nargs="+", metavar="U",
-                   help="constant input to identify about, one value per input")
-    g.add_argument("--eps", type=float, help="pulse amplitude")
-    g.add_argument("--seed", type=int, help="seed of the random check input")
-    g.add_argument("--no-check", action="store_true",
-                   help="skip the error estimate against a random input")
-
-
 def _analyze_into(cfg, out: Path, result=None) -> list:
     from ilc_cosim.analysis import analyze_experiment, format_table, write_analysis
 
@@ -178,6 +203,7 @@ def _predictions(cfg, result) -> dict:
 def _cmd_analyze(args: argparse.Namespace) -> int:
     cfg = _with_analysis_options(_experiment(args.experiment), args)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
+    _refuse_replacing([out / "analysis.json"], args.overwrite)
     out.mkdir(parents=True, exist_ok=True)
     reports = _analyze_into(cfg, out)
     if args.strict and not all(r.converges for r in reports):
@@ -206,6 +232,7 @@ def _claim_into(cfg, out: Path, quiet: bool, trials: int = 100) -> None:
 def _cmd_claim(args: argparse.Namespace) -> int:
     cfg = _experiment(args.experiment)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
+    _refuse_replacing([out / "claim.json"], args.overwrite)
     _claim_into(cfg, out, args.quiet, args.trials)
     return EXIT_OK
 
@@ -215,9 +242,13 @@ def _cmd_design(args: argparse.Namespace) -> int:
     from ilc_cosim.atomic import atomic_write_text
 
     cfg = _experiment(args.experiment)
-    out = Path(args.out) if args.out else Path(f"{cfg.name}-designed.toml")
-    if out.exists() and not args.overwrite:
-        raise FileExistsError(f"{out}: exists; pass --overwrite to replace it")
+    toml_out = args.toml_out
+    if args.out and args.out.endswith(".toml") and toml_out is None:
+        _deprecated("design --out FILE.toml", "--toml-out FILE.toml (--out is a directory)")
+        toml_out = args.out
+        args.out = None
+    out = Path(toml_out) if toml_out else Path(args.out or ".") / f"{cfg.name}-designed.toml"
+    _refuse_replacing([out], args.overwrite)
     design = design_experiment(cfg, margin=args.margin, check_trials=args.check_trials,
                                quiet=args.quiet)
     for d in design.designs:
@@ -239,9 +270,14 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
     from ilc_cosim.export import ensure_fmu, export_fmu
     from ilc_cosim.model import load_builtin_model
 
-    if args.out:
+    fmu_out = args.fmu_out
+    if args.fmu_out_deprecated:
+        _deprecated("build-fmu --out", "--fmu-out")
+        fmu_out = fmu_out or args.fmu_out_deprecated
+    if fmu_out:
+        _refuse_replacing([fmu_out], args.overwrite)
         path = export_fmu(
-            load_builtin_model(args.model), Path(args.out), fmi_version=args.fmi_version,
+            load_builtin_model(args.model), Path(fmu_out), fmi_version=args.fmi_version,
             n_substeps=args.n_substeps,
         )
     else:
@@ -251,27 +287,58 @@ def _cmd_build_fmu(args: argparse.Namespace) -> int:
 
 
 def _cmd_init(args: argparse.Namespace) -> int:
+    import tomllib
+
     from ilc_cosim.atomic import atomic_write_text
-    from ilc_cosim.config import paper_toml_text
+    from ilc_cosim.config import parse_experiment
 
     path = Path(args.file)
-    if path.exists() and not args.overwrite:
-        raise FileExistsError(f"{path}: exists; pass --overwrite to replace it")
-    atomic_write_text(path, paper_toml_text())
-    print(f"experiment template written to {path}")
+    _refuse_replacing([path], args.overwrite)
+    text = _init_text(path.stem)
+    parse_experiment(tomllib.loads(text), str(path))  # the template is a valid experiment
+    atomic_write_text(path, text)
+    print(f"experiment {path.stem!r} written to {path}; run it with: ilc-cosim run {path}")
     return 0
+
+
+def _init_text(name: str) -> str:
+    """The paper experiment as a template named ``name``: a neutral header and
+    description, no comment that states a result (the analysis of an edited file may
+    say otherwise); the inline comments that say what a key is stay."""
+    import json
+    import re
+
+    from ilc_cosim.config import paper_toml_text
+
+    lines = [line for line in paper_toml_text().splitlines() if not line.lstrip()
+             .startswith("#")]
+    text = "\n".join(lines) + "\n"
+    text = re.sub(r'(?m)^name = ".*"$', lambda _: f"name = {json.dumps(name)}", text, count=1)
+    text = re.sub(r'(?m)^description = ".*"$', lambda _: (
+        f"description = {json.dumps(f'experiment {name}, started from the paper template')}"),
+        text, count=1)
+    text = re.sub(r"\s*\(peak need [^)]*\)", "", text)
+    header = (f"# Experiment {name!r}, written by `ilc-cosim init` from the paper's template\n"
+              "# (the 3R arm, the paper's two PD-type laws and a parallel ILC law). Edit it,\n"
+              f"# then `ilc-cosim analyze {name}.toml` (convergence) and `ilc-cosim run "
+              f"{name}.toml`.\n# Results go to runs/{name} and reports/{name}.\n")
+    return header + text
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from ilc_cosim.report import write_report, write_sweep_report
     from ilc_cosim.results.run_store import load_run
 
+    names = [f"report.{f}" for f in args.format]
     if (Path(args.run_dir) / "index.json").is_file():  # a sweep directory
-        for path in write_sweep_report(args.run_dir, formats=tuple(args.format)):
+        out = Path(args.out) if args.out else Path(args.run_dir)
+        _refuse_replacing([out / n for n in names], args.overwrite)
+        for path in write_sweep_report(args.run_dir, formats=tuple(args.format), out_dir=out):
             print(f"report written to {path}")
         return 0
     run = load_run(args.run_dir)
     out = Path(args.out) if args.out else Path("reports") / run.info["name"]
+    _refuse_replacing([out / n for n in names], args.overwrite)
     for path in write_report(run, out, formats=tuple(args.format)):
         print(f"report written to {path}")
     return 0
@@ -281,7 +348,8 @@ def _cmd_baseline(args: argparse.Namespace) -> int:
     from ilc_cosim.results.regression import baseline_main_check, baseline_main_save
 
     if args.action == "save":
-        return baseline_main_save(args.run_dir, args.baseline_dir, args.rtol, args.atol)
+        return baseline_main_save(args.run_dir, args.baseline_dir, args.rtol, args.atol,
+                                  overwrite=args.overwrite)
     plot = Path(args.plot) if args.plot else None
     return baseline_main_check(args.run_dir, args.baseline_dir, args.rtol, args.atol, plot)
 
@@ -343,6 +411,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         from ilc_cosim.report.inspect_figures import comparison_figure
 
         out = Path(args.out)
+        _refuse_replacing([out / "comparison.csv", out / "comparison.png"], args.overwrite)
         out.mkdir(parents=True, exist_ok=True)
         rows = ["law_a,law_b,signal,unit,a_final_max_abs_error,b_final_max_abs_error,better"]
         rows += [f"{r.law_a},{r.law_b},{r.signal},{r.unit},{r.a!r},{r.b!r},{r.better}"
@@ -359,9 +428,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from ilc_cosim.results.run_data import load_run
 
     run = load_run(args.run_dir)
-    out = Path(args.out) if args.out else Path(
+    png_out = args.png_out
+    if args.out and args.out.endswith(".png") and png_out is None:
+        _deprecated("plot --out FILE.png", "--png-out FILE.png (--out is a directory)")
+        png_out, args.out = args.out, None
+    out = Path(png_out) if png_out else Path(args.out or ".") / (
         f"{run.info['name']}_{args.field + '_' if args.field else ''}{args.signal}"
         f"_it{args.iteration}.png")
+    _refuse_replacing([out], args.overwrite)
     try:
         path = signal_figure(run, args.iteration, args.signal, out,
                              laws=args.law or None, field=args.field)
@@ -371,144 +445,33 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+_COMMANDS = {"run": _cmd_run, "claim": _cmd_claim, "analyze": _cmd_analyze,
+             "design": _cmd_design, "build-fmu": _cmd_build_fmu, "init": _cmd_init,
+             "report": _cmd_report, "baseline": _cmd_baseline, "show": _cmd_show,
+             "compare": _cmd_compare, "plot": _cmd_plot, "sweep": _cmd_sweep}
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="ilc-cosim", description="Iterative learning control by co-simulation."
-    )
-    p.add_argument("--debug", action="store_true",
-                   help="print the traceback of an error (default: one line)")
-    common = argparse.ArgumentParser(add_help=False)  # --debug after the command too
-    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                        help=argparse.SUPPRESS)
-    sub = p.add_subparsers(dest="command", required=True)
-
-    def add_parser(name: str, **kw) -> argparse.ArgumentParser:
-        return sub.add_parser(name, parents=[common], **kw)
-
-    run = add_parser("run", help="run an experiment (default: the paper's)")
-    run.add_argument("experiment", nargs="?",
-                     help="experiment TOML file or built-in name: paper (default), "
-                          "paper-literal, paper-model-based")
-    run.add_argument("--out", help="run directory (default: runs/<name>)")
-    run.add_argument("--report-dir", help="report directory (default: reports/<name>)")
-    run.add_argument("--no-report", action="store_true", help="skip report generation")
-    run.add_argument("--no-analysis", action="store_true",
-                     help="skip the convergence analysis (for an FMU: its identification)")
-    run.add_argument("--iterations", type=int,
-                     help="override the number of iterations (with --resume: the new total)")
-    run.add_argument("--overwrite", action="store_true", help="replace an existing run")
-    run.add_argument("--resume", metavar="RUN_DIR",
-                     help="continue an interrupted or finished run from its last complete trial")
-    run.add_argument("--store", help='which trials keep full signals: "all", "every:N", '
-                     '"milestones" (overrides [output] store)')
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
-    run.add_argument("--claim", action="store_true",
-                     help="also judge the paper's claim (fixed vs self-learning law, three "
-                          "protocols; about a minute) into claim.json and the report")
-    _analysis_options(run)
-    run.set_defaults(func=_cmd_run)
-
-    claim = add_parser("claim", help="judge the paper's claim: is self-learning PD-ILC "
-                                     "faster and more accurate than fixed-gain PD-ILC?")
-    claim.add_argument("experiment", nargs="?",
-                       help="experiment TOML file or built-in name (default: paper)")
-    claim.add_argument("--out", help="run directory for claim.json (default: runs/<name>)")
-    claim.add_argument("--trials", type=int, default=100,
-                       help="trials per run (>= 30; default 100)")
-    claim.add_argument("--quiet", action="store_true", help="no progress message")
-    claim.set_defaults(func=_cmd_claim)
-
-    analyze = add_parser("analyze", help="convergence analysis of an experiment's laws")
-    analyze.add_argument("experiment", nargs="?",
-                         help="experiment TOML file or built-in name (default: paper)")
-    analyze.add_argument("--out", help="run directory for analysis.json (default: runs/<name>)")
-    analyze.add_argument("--strict", action="store_true",
-                         help="exit 1 unless every law is guaranteed to converge")
-    _analysis_options(analyze)
-    analyze.set_defaults(func=_cmd_analyze)
-
-    design = add_parser(
-        "design", help="design each law's Q-filter so that learning contracts; write TOML")
-    design.add_argument("experiment", nargs="?",
-                        help="experiment TOML file or built-in name (default: paper)")
-    design.add_argument("--out", help="designed experiment file (default: <name>-designed.toml)")
-    design.add_argument("--margin", type=float, default=0.01,
-                        help="required contraction per trial at every frequency (default 0.01)")
-    design.add_argument("--check-trials", type=int, default=100,
-                        help="trials of the co-simulation check (0: none; default 100)")
-    design.add_argument("--overwrite", action="store_true", help="replace an existing file")
-    design.add_argument("--quiet", action="store_true", help="no progress bar")
-    design.set_defaults(func=_cmd_design)
-
-    build = add_parser("build-fmu", help="generate and compile the built-in model's FMU")
-    build.add_argument("--model", default="robot3r")
-    build.add_argument("--fmi-version", type=int, choices=(2, 3), default=2)
-    build.add_argument("--n-substeps", type=int, default=1)
-    build.add_argument("--out", help="FMU path (default: the cached fmus/ location)")
-    build.set_defaults(func=_cmd_build_fmu)
-
-    init = add_parser("init", help="write a commented experiment template")
-    init.add_argument("file")
-    init.add_argument("--overwrite", action="store_true")
-    init.set_defaults(func=_cmd_init)
-
-    report = add_parser("report",
-                            help="write the HTML/PDF report of a run or sweep directory")
-    report.add_argument("run_dir")
-    report.add_argument("--out", help="report directory (default: reports/<name>)")
-    report.add_argument("--format", nargs="+", choices=("html", "pdf"), default=["html", "pdf"])
-    report.set_defaults(func=_cmd_report)
-
-    baseline = add_parser("baseline", help="save or check a regression baseline of a run")
-    baseline.add_argument("action", choices=("save", "check"))
-    baseline.add_argument("run_dir")
-    baseline.add_argument("baseline_dir")
-    baseline.add_argument("--rtol", type=float, help="relative tolerance (overrides policy.json)")
-    baseline.add_argument("--atol", type=float, help="absolute tolerance, signal units")
-    baseline.add_argument("--plot", help="check only: write baseline-vs-current PNG here")
-    baseline.set_defaults(func=_cmd_baseline)
-
-    show = add_parser("show", help="what a run directory holds: verdicts, errors, warnings")
-    show.add_argument("run_dir")
-    show.set_defaults(func=_cmd_show)
-
-    compare = add_parser("compare", help="compare the final errors of two runs")
-    compare.add_argument("run_a")
-    compare.add_argument("run_b")
-    compare.add_argument("--out", help="write comparison.png and comparison.csv here")
-    compare.set_defaults(func=_cmd_compare)
-
-    plot = add_parser("plot", help="plot one signal of one trial of a run")
-    plot.add_argument("run_dir")
-    plot.add_argument("--iteration", type=int, required=True, help="trial number (1-based)")
-    plot.add_argument("--signal", required=True, help="output or input name, e.g. q1, tau1")
-    plot.add_argument("--field", choices=("y", "u", "u_ff", "e", "de", "kp", "kd"),
-                      help="recorded array (default: y for an output, u for an input)")
-    plot.add_argument("--law", action="append", help="only this law (repeatable)")
-    plot.add_argument("--out", help="PNG file (default: <name>_<signal>_it<K>.png)")
-    plot.set_defaults(func=_cmd_plot)
-
-    sweep = add_parser("sweep", help="run a parameter sweep / Monte Carlo study")
-    sweep.add_argument("sweep", help="sweep TOML file")
-    sweep.add_argument("--executor", choices=["local", "dask", "serial"], default=None)
-    sweep.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
-    sweep.add_argument("--workers", type=int, help="pool size / local Dask cluster workers")
-    sweep.add_argument("--out", help="output directory (default sweeps/<name>)")
-    sweep.add_argument("--quiet", action="store_true")
-    sweep.add_argument("--worker-timeout", type=float, default=60.0,
-                       help="Dask: seconds to wait with no worker left before stopping "
-                            "(finished points are kept; rerun to resume)")
-    sweep.set_defaults(func=_cmd_sweep)
-    return p
+    return build_parser(_COMMANDS)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI with ``argv`` (default ``sys.argv[1:]``); return the exit code.
 
-    0 success, 1 a law diverged / a check failed, 2 bad input, 3 an FMU failed,
-    130 interrupted; an error is one line on stderr (``--debug``: with its traceback).
+    0 success (also a bare call, which prints the help), 1 a law diverged / a check
+    failed, 2 bad input, 3 an FMU failed, 130 interrupted; an error is one line on stderr
+    (``--debug``: with its traceback); each warning is one ``warning: ...`` line, once.
     """
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:  # a bare `ilc-cosim`: what can it do
+        parser.print_help()
+        return EXIT_OK
+    with printed_warnings(_PRINTER):
+        return _dispatch(args)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     try:
         return args.func(args)
     except KeyboardInterrupt:

@@ -146,7 +146,7 @@ def test_cli_init_writes_a_loadable_template(tmp_path: Path) -> None:
 
     path = tmp_path / "exp.toml"
     assert main(["init", str(path)]) == 0
-    assert load_experiment(path).name == "paper"  # issue 14 names it after the file
+    assert load_experiment(path).name == "exp"  # named after the file, not "paper"
     assert main(["init", str(path)]) == 2
 
 

@@ -4,7 +4,8 @@ run.json, and the tables of report.html.
 
 Regenerate it on purpose (README, "The committed example report")::
 
-    ilc-cosim run --overwrite --claim && ilc-cosim report runs/paper --out docs/example-report
+    ilc-cosim run --overwrite --claim && \
+        ilc-cosim report runs/paper --out docs/example-report --overwrite
 """
 
 from __future__ import annotations
@@ -72,24 +73,26 @@ def test_example_run_json_matches_a_fresh_run(fresh: Path) -> None:
 
 
 class _Tables(HTMLParser):
-    """The cells of every <table> of an HTML page, as [table][row][cell] strings."""
+    """The cells of every <table> of an HTML page, by the table's id, as [row][cell]."""
 
     def __init__(self) -> None:
         super().__init__()
-        self.tables: list[list[list[str]]] = []
+        self.tables: dict[str, list[list[str]]] = {}
+        self._table: list[list[str]] | None = None
         self._cell: list[str] | None = None
 
     def handle_starttag(self, tag, attrs) -> None:
         if tag == "table":
-            self.tables.append([])
+            key = dict(attrs).get("id", "").removeprefix("table-")
+            self._table = self.tables.setdefault(key, [])
         elif tag == "tr":
-            self.tables[-1].append([])
+            self._table.append([])
         elif tag in ("td", "th"):
             self._cell = []
 
     def handle_endtag(self, tag) -> None:
         if tag in ("td", "th") and self._cell is not None:
-            self.tables[-1][-1].append("".join(self._cell))
+            self._table[-1].append("".join(self._cell))
             self._cell = None
 
     def handle_data(self, data) -> None:
@@ -101,19 +104,21 @@ def test_example_report_tables_match_a_fresh_run(fresh: Path) -> None:
     parser = _Tables()
     parser.feed((EXAMPLE / "report.html").read_text())
     content = report_content(load_run(fresh))  # a fresh run has no analysis or claim
-    claim_header = ["claim", "protocol", "measure", "pd", "self_learning", "verdict"]
-    tables = [t for t in parser.tables if t[0] != claim_header]
-    assert len(tables) == len(parser.tables) - 1  # the example holds the claim table
-    assert len(tables) == len(content.tables) + 1  # + the convergence analysis
-    for (_, header, rows), table in zip(content.tables, tables, strict=False):
-        assert table == [header, *rows]
+    fresh_keys = [t.key for t in content.tables]
+    # the example holds every table of a fresh run, and the analysis and claim tables
+    assert sorted(parser.tables) == sorted([*fresh_keys, "analysis", "claim"])
+    assert parser.tables["claim"][0] == ["claim", "protocol", "measure", "pd",
+                                         "self_learning", "verdict"]
+    for table in content.tables:
+        assert parser.tables[table.key] == [list(table.header), *map(list, table.rows)], \
+            table.key
 
 
 def test_example_files_are_complete() -> None:
     for name in ("report.html", "report.pdf", "tracking.png", "gains.png", "tip_path.png",
-                 "tip_error.png", "error_curves.png", "peak_input.png", "analysis_pd.png",
-                 "learning_rate.png", "data/metrics.csv", "data/inputs.csv", "data/run.json",
-                 "data/analysis.json", "data/claim.json"):
+                 "tip_error.png", "error_curves.png", "error_time.png", "peak_input.png",
+                 "analysis.png", "learning_rate.png", "data/metrics.csv", "data/inputs.csv",
+                 "data/run.json", "data/analysis.json", "data/claim.json"):
         assert (EXAMPLE / name).stat().st_size > 100, name
 
 

@@ -13,6 +13,7 @@ from ilc_cosim.config import paper_literal_experiment
 from ilc_cosim.exceptions import InitialConditionWarning
 from ilc_cosim.master.experiment import run_experiment
 from ilc_cosim.report import FIGURE_TITLES, write_report
+from ilc_cosim.report.formatting import fmt
 from ilc_cosim.results.regression import check_baseline
 from ilc_cosim.results.run_store import load_run, save_run
 
@@ -68,11 +69,11 @@ def test_report_includes_the_convergence_analysis(paper_run: Path, tmp_path: Pat
     html_path, pdf_path = write_report(load_run(run_dir), tmp_path / "rep")
     parser = _Collector()
     parser.feed(html_path.read_text())
-    assert "fig-analysis_pd" in parser.figures
+    assert "fig-analysis" in parser.figures
     text = " ".join(parser.text)
     # the report shows the analysis' own figures, formatted as the table formats them
     assert "Convergence analysis" in text
-    assert f"{reports[0].norm_bound:.4g}" in text and reports[0].verdict in text
+    assert fmt(reports[0].norm_bound) in text and reports[0].verdict in text
 
 
 def test_html_is_self_contained_and_holds_every_figure(paper_run: Path, tmp_path: Path) -> None:
@@ -80,26 +81,31 @@ def test_html_is_self_contained_and_holds_every_figure(paper_run: Path, tmp_path
     parser = _Collector()
     parser.feed(html_path.read_text())
     assert parser.resources, "no figures embedded"
-    assert all(r.startswith("data:image/png;base64,") for r in parser.resources)
-    # every paper figure and the learning-rate figure (the run records its input changes);
-    # no analysis figures: this run has no analysis.json
-    expected = [*(f"fig-{k}" for k in FIGURE_TITLES), "fig-learning_rate"]
+    # figures inline as PNG, equations as SVG: nothing is fetched from elsewhere
+    assert all(r.startswith(("data:image/png;base64,", "data:image/svg+xml;base64,"))
+               for r in parser.resources if not r.startswith("#"))
+    assert sum(r.startswith("data:image/svg+xml") for r in parser.resources) >= 2  # equations
+    # every figure of a run; the analysis figure needs analysis.json, which this run lacks
+    expected = [f"fig-{k}" for k in FIGURE_TITLES if k != "analysis"]
     assert sorted(parser.figures) == sorted(expected)
     text = " ".join(parser.text)
     run = load_run(paper_run)
     for law in ("pd", "self_learning"):
         assert law in text
         final = run.curve(law, "x")[-1]
-        assert f"{final:.4g}" in text
+        assert fmt(float(final)) in text
     assert "sha256" in text and "InitialConditionWarning" in text
+    # the summary says the warning in plain words, with the implausible peak torque in kN·m
+    assert "Peak torque 2" in text and "kN·m" in text and "far above any real actuator" in text
 
     from pypdf import PdfReader
 
     reader = PdfReader(pdf_path)
-    assert len(reader.pages) >= 1 + len(FIGURE_TITLES)
     pdf_text = "\n".join(page.extract_text() for page in reader.pages)
+    flat = " ".join(pdf_text.split())
     for law in ("pd", "self_learning"):
         assert law in pdf_text
-        assert f"{run.curve(law, 'q1')[-1]:.4g}" in pdf_text
+        assert fmt(float(run.curve(law, "q1")[-1])) in pdf_text
     for title in FIGURE_TITLES.values():
-        assert title[:30] in pdf_text
+        if title != FIGURE_TITLES["analysis"]:
+            assert title in flat, title

@@ -104,11 +104,12 @@ def test_missing_items_fail_and_extra_items_are_reported(tiny_run, tmp_path):
     rows.append({**rows[0], "signal": "z"})
     result = check_baseline(RunData(tiny_run.path, tiny_run.info, rows, tiny_run.inputs), base)
     assert not result.ok
-    assert {(f.law, f.iteration, f.column) for f in result.failures} == {
+    assert result.failures == ()  # nothing compared regressed: missing is reported apart
+    assert {(f.law, f.iteration, f.column) for f in result.missing} == {
         ("p", 4, "max_abs_error"), ("p", 4, "rms_error")}
-    assert all(f.missing and math.isnan(f.current) for f in result.failures)
+    assert all(f.missing and math.isnan(f.current) for f in result.missing)
     assert result.extra == ((rows[0]["law"], "z", rows[0]["iteration"]),)
-    assert "missing from the current run" in result.summary()
+    assert "missing from the current run: law 'p': trial 4 (2 values)" in result.summary()
 
 
 def test_nonfinite_current_fails(tiny_run, perturbed_run, tmp_path):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from ilc_cosim.exceptions import ConfigError
-from ilc_cosim.report.sweep_section import sweep_report_section
+from ilc_cosim.report.sweep_section import sweep_document
 from ilc_cosim.sweep import (
     NoisyPlant,
     build_plan,
@@ -245,9 +245,10 @@ values = [1e9, 80.0, -1.0]
     assert res.points[0]["laws"]["pd"]["status"] == "diverged"
     assert res.points[0]["laws"]["self_learning"]["status"] != "diverged"
     assert "kd" in res.points[2]["reason"]
-    tables, figures = sweep_report_section(tmp_path / "out")
-    assert tables[0][2][0][2:5] == ["1", "1", "1"]
-    assert all(f.exists() for f in figures) and figures
+    doc = sweep_document(tmp_path / "out")
+    assert doc.table("sweep-outcome").rows[0][2:5] == ("1", "1", "1")  # ok, diverged, failed
+    assert {f.key for f in doc.figures} == {"final_error", "iterations_to_tolerance",
+                                            "win_map"}
 
 
 def test_resume_computes_only_missing_and_refuses_other_spec(tmp_path: Path, fmu_dir) -> None:
@@ -301,6 +302,17 @@ values = [1.0]
     html = (tmp_path / "o" / "report.html").read_text()
     assert "Sweep outcome" in html and "data:image/png;base64," in html
     assert (tmp_path / "o" / "report.pdf").stat().st_size > 1000
+    # `report SWEEP_DIR --out X` writes X and leaves the sweep's own report alone
+    before = (tmp_path / "o" / "report.html").stat().st_mtime_ns
+    assert main(["report", str(tmp_path / "o"), "--out", str(tmp_path / "rep"),
+                 "--format", "html"]) == 0
+    assert "Sweep outcome" in (tmp_path / "rep" / "report.html").read_text()
+    assert (tmp_path / "rep" / "final_error.png").stat().st_size > 1000
+    assert (tmp_path / "o" / "report.html").stat().st_mtime_ns == before
+    # the one overwrite rule: a second report into X needs --overwrite
+    assert main(["report", str(tmp_path / "o"), "--out", str(tmp_path / "rep"),
+                 "--format", "html"]) == 2
+    assert "--overwrite" in capsys.readouterr().err
     bad = write(tmp_path, "base = 3\n", "bad.toml")
     assert main(["sweep", str(bad), "--out", str(tmp_path / "b"), "--quiet"]) == 2
     assert "bad.toml" in capsys.readouterr().err

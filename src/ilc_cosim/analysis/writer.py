@@ -65,6 +65,21 @@ def analysis_figure(report: ConvergenceReport, path: str | Path) -> Path:
     return path
 
 
+#: curves of a report kept in analysis.json, for the report's figures (frequencies in rad/s)
+JSON_CURVES = ("omega", "symbol", "sensitivity_omega", "sensitivity")
+
+
+def _json_curves(report: ConvergenceReport) -> dict[str, list[float | None]]:
+    """The frequency curves of ``report`` (the learning map's per-trial factor and the
+    in-trial sensitivity over frequency), as JSON lists; absent curves are left out."""
+    out = {}
+    for key in JSON_CURVES:
+        values = report.curves.get(key)
+        if values is not None and len(values):
+            out[key] = [float(v) if np.isfinite(v) else None for v in np.asarray(values, float)]
+    return out
+
+
 def write_analysis(
     reports: Sequence[ConvergenceReport], run_dir: str | Path, *, figures: bool = True,
     predictions: dict | None = None,
@@ -72,7 +87,10 @@ def write_analysis(
     """Write ``analysis.json`` (and ``analysis_<law>.png``) into ``run_dir``.
 
     ``predictions`` (law -> predicted ``input_change`` per trial) are stored beside the
-    verdicts, for the predicted-vs-observed figure of the report.
+    verdicts, for the predicted-vs-observed figure of the report; so are the frequency
+    curves (``curves``: ``omega`` and ``symbol``, the learning map's per-trial factor,
+    worst over frozen times; ``sensitivity_omega`` and ``sensitivity``, sigma_max of the
+    in-trial sensitivity; frequencies in rad/s) for the report's analysis figures.
 
     Returns
     -------
@@ -80,7 +98,7 @@ def write_analysis(
         The path of ``analysis.json``. Every file is written atomically.
     """
     out = Path(run_dir)
-    data = {"laws": {r.law: r.to_dict() for r in reports}}
+    data = {"laws": {r.law: {**r.to_dict(), "curves": _json_curves(r)} for r in reports}}
     for law, values in (predictions or {}).items():
         if law in data["laws"]:
             data["laws"][law]["predicted_input_change"] = list(values)

@@ -371,11 +371,9 @@ def _limit_verdict(metrics: list[TrialMetrics], cfg: ExperimentConfig) -> Verdic
 
 
 def _progress(total: int, name: str, quiet: bool, initial: int = 0):
-    if quiet:
-        return None
-    from tqdm.auto import tqdm
+    from ilc_cosim.master.progress import progress
 
-    return tqdm(total=total, initial=initial, desc=f"{name:>14}", unit="trial", leave=True)
+    return progress(total, f"{name:>14}", "trial", initial=initial, quiet=quiet)
 
 
 def _judge(metrics: list[TrialMetrics], cfg: ExperimentConfig, k: int,

@@ -1,164 +1,142 @@
-"""Figures of a run, drawn from a run directory only (nothing is recomputed).
+"""The figures of a run report, in report order, each with a caption that says what to see.
 
-``paper_figures(run, out_dir)`` writes the figures that correspond to the paper's
-figures 8-11 plus the per-iteration error and input curves, as PNG files.
+``build_figures(run)`` returns :class:`ReportFigure` objects holding the
+:class:`~matplotlib.figure.Figure` (not yet saved, so tests can inspect the axes);
+``paper_figures(run, out_dir)`` writes them as PNG files. Drawn from the run directory
+only (nothing is recomputed).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+from matplotlib.figure import Figure
 
-from ilc_cosim.atomic import atomic_path
-from ilc_cosim.results.run_store import RunData
+from ilc_cosim.report.analysis_figures import analysis_figure, learning_rate_figure
+from ilc_cosim.report.curve_figures import (
+    error_curves_figure,
+    peak_input_figure,
+    tip_error_figure,
+)
+from ilc_cosim.report.figure_data import FigureData
+from ilc_cosim.report.run_figures import (
+    error_time_figure,
+    gains_figure,
+    tip_path_figure,
+    tracking_figure,
+)
+from ilc_cosim.report.style import save_figure
+from ilc_cosim.results.run_data import RunData
 
-__all__ = ["paper_figures", "FIGURE_TITLES"]
+__all__ = ["FIGURE_TITLES", "ReportFigure", "build_figures", "paper_figures"]
 
+#: short titles of the figures, by key (the file is ``<key>.png``)
 FIGURE_TITLES = {
-    "tracking": "Tracking of each joint at iterations 1, 5, 10 and the last (paper fig. 8)",
-    "gains": "kp and kd of each joint over time in the last iteration (paper fig. 9)",
-    "tip_path": "Tip path after the last iteration, desired vs both laws (paper fig. 10)",
-    "tip_error": "Max |X| and |Y| tip error over the iterations (paper fig. 11)",
-    "error_curves": "Max |e| per iteration, every law and signal (log scale)",
-    "peak_input": "Peak |u| and |u(t=0)| per iteration",
+    "error_curves": "Tracking error over the trials",
+    "tracking": "Joint trajectories (paper fig. 8)",
+    "error_time": "Tracking error over time",
+    "tip_path": "Tip path (paper fig. 10)",
+    "tip_error": "Tip error over the trials (paper fig. 11)",
+    "gains": "Learning gains over time (paper fig. 9)",
+    "peak_input": "Peak input over the trials",
+    "learning_rate": "Learning rate, predicted and observed",
+    "analysis": "Convergence analysis",
 }
 
 
-def _pyplot():
-    import matplotlib
+@dataclass(frozen=True)
+class ReportFigure:
+    """One figure of the report: ``key`` (file name), short ``title``, ``caption`` (what
+    to see) and the matplotlib ``figure``."""
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    key: str
+    title: str
+    caption: str
+    figure: Figure
 
-    return plt
+
+def _trials_text(fd: FigureData) -> str:
+    shown = sorted({k for law in fd.laws for k in fd.shown(law)})
+    return ", ".join(map(str, shown[:-1])) + f" and {shown[-1]}" if len(shown) > 1 else \
+        ", ".join(map(str, shown))
 
 
-def _save(fig, path: Path) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-    return path
+def _captions(fd: FigureData) -> dict[str, str]:
+    its = _trials_text(fd)
+    limit = fd.input_limits()
+    return {
+        "error_curves": (
+            "Largest (solid, with markers) and RMS (dashed) tracking error of every signal "
+            "per trial, log scale; colour: law. A straight falling line is a constant "
+            "contraction per trial; a curve that levels off has reached what the law can "
+            "learn; a rising one diverges. Joints in rad (first row), tip in m."),
+        "tracking": (
+            f"Each joint (rows) of each law (columns) at trials {its} against the desired "
+            "trajectory (black, drawn on top). Line style: trial, from dotted (first) to "
+            "solid (last); where the last trial is hidden under the black line, it tracks."),
+        "error_time": (
+            f"Magnitude of the tracking error |e(t)| of each joint at trials {its}, log "
+            "scale. The gap between the curves is what learning removed; error left near "
+            "t = 0 or at the end of the trial is where the law cannot act."),
+        "tip_path": (
+            "Tip path in the plane in the first trial (left) and the last (right), every law "
+            "in its colour against the desired path (black, dashed, on top); circle: start, "
+            "square: end of the desired path."),
+        "tip_error": (
+            "Largest tip error in X and Y per trial, log scale (paper fig. 11); the paper "
+            "expects the self-learning law below the fixed-gain law."),
+        "gains": (
+            "Proportional and derivative learning gains over time in the first (dashed) and "
+            "the last (solid) trial. A fixed-gain law is a flat line; the self-learning "
+            "gains rise with the error, so they fall as the error is learned away."),
+        "peak_input": (
+            "Largest |u| of each input per trial (solid) and |u(t = 0)| (dashed), log scale"
+            + (", with the actuator limit (red, dotted): above it the input is clipped"
+               if limit is not None else "; no actuator limit is declared for this plant")
+            + ". A peak that grows trial after trial asks for torques no real actuator of "
+            "the arm delivers (flagged, when the run warned of it)."),
+        "learning_rate": (
+            "(a) How much the stored input changes from one trial to the next, observed in "
+            "the co-simulation (solid) and predicted by the linearised learning map from the "
+            "first observed change (dashed); (b) the ratio of successive changes: below 1 "
+            "the law converges, and the closer predicted and observed, the better the "
+            "linear analysis describes the run."),
+        "analysis": (
+            "(a) Transient amplification ||T^k||_2 of each law's learning map over k trials "
+            "(a lower bound): above 1 an error can grow before it decays; (b) the per-trial "
+            "factor over frequency (worst over the trial, solid) and the in-trial "
+            "sensitivity (dotted): frequencies above 1 are amplified from trial to trial "
+            "unless the Q-filter removes them."),
+    }
+
+
+def build_figures(run: RunData) -> list[ReportFigure]:
+    """Every figure of ``run``'s report, in report order (figures with nothing to draw,
+    e.g. a tip path without monitored signals, are left out)."""
+    fd = FigureData(run)
+    analysis = run.analysis()
+    builders = {
+        "error_curves": lambda: error_curves_figure(fd),
+        "tracking": lambda: tracking_figure(fd),
+        "error_time": lambda: error_time_figure(fd),
+        "tip_path": lambda: tip_path_figure(fd),
+        "tip_error": lambda: tip_error_figure(fd),
+        "gains": lambda: gains_figure(fd),
+        "peak_input": lambda: peak_input_figure(fd),
+        "learning_rate": lambda: learning_rate_figure(fd, analysis),
+        "analysis": lambda: analysis_figure(fd, analysis),
+    }
+    captions = _captions(fd)
+    out = []
+    for key, build in builders.items():
+        fig = build()
+        if fig is not None:
+            out.append(ReportFigure(key, FIGURE_TITLES[key], captions[key], fig))
+    return out
 
 
 def paper_figures(run: RunData, out_dir: str | Path) -> dict[str, Path]:
-    """Write the figures of ``run`` into ``out_dir``; return ``{key: png path}``."""
-    plt = _pyplot()
+    """Write the figures of ``run`` into ``out_dir`` as PNG; return ``{key: path}``."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    names = run.info["signals"]
-    tracked, monitor = names["tracked"], names["monitor"]
-    outputs, inputs = names["output_names"], names["inputs"]
-    laws = run.law_names
-    t = run.t
-    r = run.r
-    paths: dict[str, Path] = {}
-    # the trials shown: 1, 5, 10 and the last, of those whose signals the store kept
-    shown_of: dict[str, list[int]] = {}
-    trials: dict[tuple[str, int], object] = {}
-    for law in laws:
-        kept = run.kept_iterations(law)
-        n_it = len(run.curve(law, tracked[0]))
-        shown_of[law] = sorted({i for i in (1, 5, 10, n_it) if i in kept} or set(kept[-1:]))
-        for it in shown_of[law]:
-            trials[law, it] = run.trial(law, it)
-    last = {law: trials[law, shown_of[law][-1]] for law in laws if shown_of[law]}
-
-    # figure 8: tracking at iterations 1, 5, 10, last
-    fig, axes = plt.subplots(len(tracked), len(laws), figsize=(5 * len(laws), 2.6 * len(tracked)),
-                             squeeze=False, sharex=True)
-    for j, law in enumerate(laws):
-        shown = shown_of[law]
-        for i, name in enumerate(tracked):
-            ax = axes[i, j]
-            ax.plot(t, r[:, i], "k--", lw=1.5, label="desired")
-            col = outputs.index(name)
-            for it in shown:
-                ax.plot(t, trials[law, it].y[:, col], lw=1, label=f"iteration {it}")
-            ax.set_ylabel(f"{name} [rad]")
-            ax.set_title(f"{law}: joint {name}", fontsize=9)
-            ax.grid(alpha=0.3)
-        axes[-1, j].set_xlabel("t [s]")
-    axes[0, 0].legend(fontsize=7)
-    paths["tracking"] = _save(fig, out / "tracking.png")
-    plt.close(fig)
-
-    # figure 9: kp, kd over time in the last iteration
-    fig, axes = plt.subplots(len(tracked), 2, figsize=(10, 2.4 * len(tracked)), squeeze=False,
-                             sharex=True)
-    for law in last:
-        kp, kd = last[law].kp, last[law].kd
-        for i, name in enumerate(tracked):
-            axes[i, 0].plot(t, kp[:, i], lw=1, label=law)
-            axes[i, 1].plot(t, kd[:, i], lw=1, label=law)
-            axes[i, 0].set_ylabel(f"kp {name}")
-            axes[i, 1].set_ylabel(f"kd {name}")
-    for ax in axes.ravel():
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7)
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[-1, 1].set_xlabel("t [s]")
-    paths["gains"] = _save(fig, out / "gains.png")
-    plt.close(fig)
-
-    # figure 10: tip path
-    if len(monitor) >= 2:
-        ix, iy = len(tracked), len(tracked) + 1
-        fig, ax = plt.subplots(figsize=(5.5, 5))
-        ax.plot(r[:, ix], r[:, iy], "k--", lw=1.5, label="desired")
-        for law in last:
-            y = last[law].y
-            ax.plot(y[:, outputs.index(monitor[0])], y[:, outputs.index(monitor[1])], lw=1,
-                    label=f"{law}, iteration {last[law].iteration}")
-        ax.set_xlabel(f"{monitor[0]} [m]")
-        ax.set_ylabel(f"{monitor[1]} [m]")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        paths["tip_path"] = _save(fig, out / "tip_path.png")
-        plt.close(fig)
-
-        # figure 11: X and Y error over iterations
-        fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
-        for ax, name in zip(axes, monitor[:2], strict=True):
-            for law in laws:
-                curve = run.curve(law, name)
-                ax.semilogy(np.arange(1, len(curve) + 1), curve, "o-", ms=3, label=law)
-            ax.set_xlabel("iteration")
-            ax.set_ylabel(f"max |e_{name}| [m]")
-            ax.grid(alpha=0.3, which="both")
-            ax.legend(fontsize=8)
-        paths["tip_error"] = _save(fig, out / "tip_error.png")
-        plt.close(fig)
-
-    # error curves of every law and signal
-    signals = tracked + monitor
-    fig, axes = plt.subplots(1, len(signals), figsize=(3.2 * len(signals), 3.2), squeeze=False)
-    for ax, name in zip(axes[0], signals, strict=True):
-        for j, law in enumerate(laws):  # one colour per law: max solid, rms dotted
-            for col, style in (("max_abs_error", "-"), ("rms_error", ":")):
-                curve = run.curve(law, name, col)
-                ax.semilogy(np.arange(1, len(curve) + 1), curve, style, color=f"C{j % 10}",
-                            label=f"{law} {'max' if col.startswith('max') else 'rms'}")
-        ax.set_title(name, fontsize=9)
-        ax.set_xlabel("iteration")
-        ax.grid(alpha=0.3, which="both")
-    axes[0, 0].legend(fontsize=6)
-    paths["error_curves"] = _save(fig, out / "error_curves.png")
-    plt.close(fig)
-
-    # peak input per iteration
-    fig, axes = plt.subplots(1, len(inputs), figsize=(3.4 * len(inputs), 3.2), squeeze=False)
-    for ax, name in zip(axes[0], inputs, strict=True):
-        for law in laws:
-            rows = sorted((m for m in run.inputs if m["law"] == law and m["input"] == name),
-                          key=lambda m: m["iteration"])
-            it = [m["iteration"] for m in rows]
-            ax.plot(it, [m["peak_abs"] for m in rows], "-", label=f"{law} peak")
-            ax.plot(it, [m["start_abs"] for m in rows], "--", label=f"{law} |u(0)|")
-        ax.set_title(name, fontsize=9)
-        ax.set_xlabel("iteration")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=6)
-    paths["peak_input"] = _save(fig, out / "peak_input.png")
-    plt.close(fig)
-    return paths
+    return {f.key: save_figure(f.figure, out / f"{f.key}.png") for f in build_figures(run)}

@@ -168,13 +168,17 @@ class CheckResult:
     policy : Policy
         The policy applied (with any ``rtol``/``atol`` overrides).
     failures : tuple of Deviation
-        Values above their limit, non-finite, or missing from the current run.
+        Values of both runs where the current one is above its limit or non-finite: the
+        regressions.
     improvements : tuple of Deviation
         Values below the baseline by more than the tolerance band.
     extra : tuple of (law, signal, iteration)
         Items of the current run that the baseline does not hold (reported, not failed).
     n_checked : int
-        Number of values compared.
+        Number of values compared (present in both the baseline and the current run).
+    missing : tuple of Deviation
+        Baseline values the current run does not hold (e.g. a shorter run): they fail the
+        check but are not compared, and the summary lists them in one line per law.
     baseline, current : dict
         ``(law, signal, iteration) -> {column: value}`` of both sides (for plotting).
     """
@@ -187,34 +191,70 @@ class CheckResult:
     n_checked: int
     baseline: Mapping[Key, Mapping[str, float]] = field(repr=False, default_factory=dict)
     current: Mapping[Key, Mapping[str, float]] = field(repr=False, default_factory=dict)
+    missing: tuple[Deviation, ...] = ()
 
     @property
     def ok(self) -> bool:
         """True when nothing regressed or went missing."""
-        return not self.failures
+        return not self.failures and not self.missing
+
+    def missing_text(self) -> str:
+        """The missing values in one line: ``law 'pd': trials 11-30 (40 values); ...``."""
+        by_law: dict[str, set[int]] = {}
+        for d in self.missing:
+            by_law.setdefault(d.law, set()).add(d.iteration)
+        parts = []
+        for law, its in by_law.items():
+            n = sum(d.law == law for d in self.missing)
+            parts.append(f"law {law!r}: {'trial' if len(its) == 1 else 'trials'} "
+                         f"{_ranges(sorted(its))} ({n} values)")
+        return "; ".join(parts)
 
     def summary(self) -> str:
-        """Human-readable report: verdict, counts, then every failure and improvement."""
+        """Human-readable report: verdict, counts, the regressions first, the missing
+        values in one line, then the improvements and the extra items."""
         p = self.policy
         verdict = "PASSED" if self.ok else "FAILED"
         lines = [
             f"baseline check {verdict} against {self.baseline_dir} "
             f"(rtol={p.rtol:g}, atol={p.atol:g}; columns {', '.join(p.columns)}): "
-            f"{self.n_checked} values checked, {len(self.failures)} failed, "
-            f"{len(self.improvements)} improved, {len(self.extra)} extra"
+            f"{self.n_checked} values compared, {len(self.failures)} regressed, "
+            f"{len(self.improvements)} improved"
+            + (f"; {len(self.missing)} baseline values missing from the current run"
+               if self.missing else "") + (f"; {len(self.extra)} extra" if self.extra else "")
         ]
-        for title, items in (("regressed", self.failures), ("improved", self.improvements)):
-            if items:
-                lines.append(f"{title}:")
-                lines += [f"  {d.describe()}" for d in items[:_MAX_LISTED]]
-                if len(items) > _MAX_LISTED:
-                    lines.append(f"  ... and {len(items) - _MAX_LISTED} more")
+        if self.failures:
+            lines.append("regressed:")
+            lines += [f"  {d.describe()}" for d in self.failures[:_MAX_LISTED]]
+            if len(self.failures) > _MAX_LISTED:
+                lines.append(f"  ... and {len(self.failures) - _MAX_LISTED} more")
+        if self.missing:
+            lines.append(f"missing from the current run: {self.missing_text()}")
+        if self.improvements:
+            lines.append("improved:")
+            lines += [f"  {d.describe()}" for d in self.improvements[:_MAX_LISTED]]
+            if len(self.improvements) > _MAX_LISTED:
+                lines.append(f"  ... and {len(self.improvements) - _MAX_LISTED} more")
         if self.extra:
             shown = ", ".join(f"{law}/{sig}/{it}" for law, sig, it in self.extra[:_MAX_LISTED])
             more = f" ... and {len(self.extra) - _MAX_LISTED} more" if len(
                 self.extra) > _MAX_LISTED else ""
             lines.append(f"not in the baseline (law/signal/iteration): {shown}{more}")
         return "\n".join(lines)
+
+
+def _ranges(values: list[int]) -> str:
+    """``[1, 2, 3, 7, 9, 10]`` -> ``1-3, 7, 9-10``."""
+    out: list[str] = []
+    start = prev = None
+    for v in [*values, None]:
+        if v is not None and prev is not None and v == prev + 1:
+            prev = v
+            continue
+        if start is not None:
+            out.append(str(start) if start == prev else f"{start}-{prev}")
+        start = prev = v
+    return ", ".join(out)
 
 
 # -- reading runs and baselines -------------------------------------------------------
@@ -411,6 +451,7 @@ def check_baseline(
     current, _, _ = _run_curves(_as_run(run))
     failures: list[Deviation] = []
     improvements: list[Deviation] = []
+    missing: list[Deviation] = []
     n_checked = 0
     for key, values in base.items():
         now = current.get(key)
@@ -418,7 +459,7 @@ def check_baseline(
             b = values[column]
             limit = policy.limit(b)
             if now is None:
-                failures.append(Deviation(*key, column, b, math.nan, limit, missing=True))
+                missing.append(Deviation(*key, column, b, math.nan, limit, missing=True))
                 continue
             n_checked += 1
             c = now[column]
@@ -428,7 +469,7 @@ def check_baseline(
                 improvements.append(Deviation(*key, column, b, c, limit))
     extra = tuple(k for k in current if k not in base)
     return CheckResult(root, policy, tuple(failures), tuple(improvements), extra, n_checked,
-                       base, current)
+                       base, current, tuple(missing))
 
 
 # -- plotting ------------------------------------------------------------------------
@@ -453,7 +494,8 @@ def plot_check(result: CheckResult, out_png: str | Path) -> Path:
     nrows = max(len(pairs), 1)
     fig = Figure(figsize=(4.5 * len(columns), 2.6 * nrows), layout="constrained")
     axes = fig.subplots(nrows, len(columns), squeeze=False)
-    failed = {(d.law, d.signal, d.iteration, d.column): d for d in result.failures}
+    failed = {(d.law, d.signal, d.iteration, d.column): d
+              for d in (*result.failures, *result.missing)}
     for row, (law, sig) in enumerate(pairs):
         for col, column in enumerate(columns):
             ax = axes[row][col]
@@ -484,15 +526,21 @@ def plot_check(result: CheckResult, out_png: str | Path) -> Path:
 
 
 def baseline_main_save(
-    run_dir: str | Path, baseline_dir: str | Path, rtol: float | None, atol: float | None
+    run_dir: str | Path, baseline_dir: str | Path, rtol: float | None, atol: float | None,
+    overwrite: bool = True,
 ) -> int:
     """``ilc-cosim baseline save``: write the baseline of ``run_dir``; return 0.
 
     Raises
     ------
     RegressionError, ConfigError
-        For a bad run directory or tolerances (the CLI maps them to exit code 2).
+        For a bad run directory or tolerances, or (without ``overwrite``) a baseline
+        already in ``baseline_dir`` (the CLI maps them to exit code 2).
     """
+    taken = [Path(baseline_dir) / f for f in (CURVES_FILE, POLICY_FILE)
+             if (Path(baseline_dir) / f).exists()]
+    if taken and not overwrite:
+        raise RegressionError(f"{taken[0]}: exists; pass --overwrite to replace the baseline")
     kwargs: dict[str, Any] = {k: v for k, v in (("rtol", rtol), ("atol", atol)) if v is not None}
     out = save_baseline(load_run(run_dir), baseline_dir, **kwargs)
     print(f"baseline written to {out}")

@@ -246,8 +246,6 @@ def run_sweep(
 
 
 def _progress(total: int, name: str, quiet: bool):
-    if quiet:
-        return None
-    from tqdm.auto import tqdm
+    from ilc_cosim.master.progress import progress
 
-    return tqdm(total=total, desc=name, unit="point")
+    return progress(total, name, "point", quiet=quiet)

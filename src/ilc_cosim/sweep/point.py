@@ -82,6 +82,7 @@ def _run_laws(point: dict) -> dict[str, dict]:
             res = run_experiment(dataclasses.replace(cfg, laws=(law,)), quiet=True,
                                  compiled=point["compiled"], plant=plant)
             out[law.name] = _law_record(res.laws[0], point["tolerance"])
+            out[law.name]["units"] = dict(handle.info.get("units") or {})  # for the report
     return out
 
 
