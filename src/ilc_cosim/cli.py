@@ -320,8 +320,8 @@ def _init_text(name: str) -> str:
     text = re.sub(r"\s*\(peak need [^)]*\)", "", text)
     header = (f"# Experiment {name!r}, written by `ilc-cosim init` from the paper's template\n"
               "# (the 3R arm, the paper's two PD-type laws and a parallel ILC law). Edit it,\n"
-              f"# then `ilc-cosim analyze {name}.toml` (convergence) and `ilc-cosim run "
-              f"{name}.toml`.\n# Results go to runs/{name} and reports/{name}.\n")
+              f"# then check it with `ilc-cosim analyze {name}.toml` and run it with\n"
+              f"# `ilc-cosim run {name}.toml`; results go to runs/{name} and reports/{name}.\n")
     return header + text
 
 

@@ -5,9 +5,11 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 from pathlib import Path
 
 import pytest
+from conftest import scale_metrics
 
 from ilc_cosim.exceptions import RegressionError
 from ilc_cosim.results.regression import (
@@ -19,6 +21,7 @@ from ilc_cosim.results.regression import (
     plot_check,
     save_baseline,
 )
+from ilc_cosim.results.run_store import load_run
 
 N_VALUES = 2 * 6 * 2  # laws x iterations x columns (one signal)
 
@@ -208,3 +211,45 @@ def test_regenerating_replaces_curves(tiny_run, perturbed_run, tmp_path):
     save_baseline(newer, base)
     assert check_baseline(newer, base).ok
     assert Path(base / "curves.csv").read_text().count("\n") == 1 + 12
+
+
+def test_cli_check_of_a_shorter_run_counts_only_comparable_values(
+        tiny_run_dir, tmp_path, capsys):
+    """A 3-trial run checked against a 6-trial baseline: the counts are of the values both
+    hold, the real regression is listed first, the missing trials take one line."""
+    from ilc_cosim.cli import main
+
+    base = tmp_path / "base"
+    assert main(["baseline", "save", str(tiny_run_dir), str(base)]) == 0
+    short = tmp_path / "short"
+    shutil.copytree(tiny_run_dir, short)
+    rows = scale_metrics(load_run(short).metrics, 1.5, law="p", iteration=2)
+    rows = [r for r in rows if r["iteration"] <= 3]
+    header = ["law", "iteration", "signal", "max_abs_error", "rms_error"]
+    with (short / "metrics.csv").open("w", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(header)
+        writer.writerows([[r[h] if isinstance(r[h], str | int) else repr(r[h])
+                           for h in header] for r in rows])
+    capsys.readouterr()
+    assert main(["baseline", "check", str(short), str(base)]) == 1
+    lines = capsys.readouterr().out.splitlines()
+    # 2 laws x 3 trials x 1 signal x 2 columns compared; 2 x 3 x 2 = 12 baseline values missing
+    assert "12 values compared, 2 regressed, 0 improved; 12 baseline values missing" in lines[0]
+    assert lines[1] == "regressed:"
+    assert "iteration 2" in lines[2] and "+50.00%" in lines[2]
+    assert lines[4] == ("missing from the current run: law 'p': trials 4-6 (6 values); "
+                        "law 'fast': trials 4-6 (6 values)")
+    assert len(lines) == 5  # nothing else: no line per missing value
+
+
+def test_cli_save_replaces_a_baseline_only_with_overwrite(tiny_run_dir, tmp_path, capsys):
+    from ilc_cosim.cli import main
+
+    base = tmp_path / "base"
+    assert main(["baseline", "save", str(tiny_run_dir), str(base)]) == 0
+    before = (base / "curves.csv").stat().st_mtime_ns
+    assert main(["baseline", "save", str(tiny_run_dir), str(base)]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert (base / "curves.csv").stat().st_mtime_ns == before
+    assert main(["baseline", "save", str(tiny_run_dir), str(base), "--overwrite"]) == 0
