@@ -165,4 +165,5 @@ def test_cli_analyze_writes_analysis_json_with_the_required_fields(tmp_path: Pat
         assert entry["spectral_radius"] == pytest.approx(1.0, abs=1e-12)
         assert entry["converges"] is False and entry["verdict"] == "diverges"
     assert "self_learning" in capsys.readouterr().out
-    assert main(["analyze", str(exp), "--out", str(tmp_path / "run"), "--strict"]) == 1
+    assert main(["analyze", str(exp), "--out", str(tmp_path / "run"), "--strict",
+                 "--overwrite"]) == 1  # analysis.json exists: replaced only on request

@@ -82,24 +82,25 @@ def test_comparison_figure_axes_are_labelled_with_units(runs, tmp_path) -> None:
     from ilc_cosim.report import inspect_figures
 
     seen = []
-    real = inspect_figures._save
+    real = inspect_figures.save_figure
 
     def keep(fig, path):
         seen.append([(ax.get_xlabel(), ax.get_ylabel()) for ax in fig.axes])
         return real(fig, path)
 
-    inspect_figures._save = keep
+    inspect_figures.save_figure = keep
     try:
         inspect_figures.comparison_figure(compare_runs(*runs), *runs, tmp_path / "c.png")
         inspect_figures.signal_figure(runs[1], 3, "q2", tmp_path / "s.png")
         inspect_figures.signal_figure(runs[1], 3, "tau1", tmp_path / "u.png")
     finally:
-        inspect_figures._save = real
+        inspect_figures.save_figure = real
         plt.close("all")
-    assert seen[0][0] == ("iteration", "max |e| of q1 [rad]")
-    assert seen[0][3] == ("iteration", "max |e| of x [m]")
-    assert seen[1] == [("t [s]", "q2 [rad]")]
-    assert seen[2] == [("t [s]", "tau1 [N.m]")]
+    # one unit style in every figure: "quantity (unit)", time in s, N.m printed N·m
+    assert seen[0][0] == ("trial k", "max |e| of q1 (rad)")
+    assert seen[0][3] == ("trial k", "max |e| of x (m)")
+    assert seen[1] == [("time t (s)", "q2 (rad)")]
+    assert seen[2] == [("time t (s)", "tau1 (N·m)")]
 
 
 def test_plot_writes_the_figure_and_refuses_a_trial_not_stored(runs, tmp_path, capsys) -> None:

@@ -108,6 +108,7 @@ def peak_input_figure(fd: FigureData) -> Figure:
     implausible = fd.warned("ImplausibleInputWarning")
     for j, (ax, name) in enumerate(zip(axes, fd.inputs, strict=True)):
         unit = fd.unit(name)
+        worst = None  # (peak, trial, law) of the laws warned as implausible
         for law in fd.laws:
             rows = fd.input_rows(law, name)
             k = [m["iteration"] for m in rows]
@@ -116,10 +117,14 @@ def peak_input_figure(fd: FigureData) -> Figure:
             ax.plot(k, [m["start_abs"] for m in rows], color=fd.colors[law], ls="--", lw=0.9)
             if law in implausible and len(peak) and np.isfinite(peak).any():
                 i = int(np.nanargmax(peak))
-                ax.annotate(f"{si_quantity(float(peak[i]), unit)}\n(implausible)",
-                            (k[i], peak[i]), xytext=(-6, -4), textcoords="offset points",
-                            ha="right", va="top", color=fd.colors[law], fontsize=7,
-                            fontweight="bold")
+                if worst is None or peak[i] > worst[0]:
+                    worst = (float(peak[i]), k[i], law)
+        if worst is not None:  # flagged once per input, in the empty upper left
+            ax.annotate(f"{si_quantity(worst[0], unit)}: implausible\n({worst[2]}, trial "
+                        f"{worst[1]})", (worst[1], worst[0]), xytext=(0.04, 0.97),
+                        textcoords="axes fraction", ha="left", va="top", fontsize=7,
+                        color="#C00000", arrowprops={"arrowstyle": "->", "color": "#C00000",
+                                                     "lw": 0.7})
         if limits is not None:
             ax.axhline(limits[j], color="#C00000", ls=":", lw=1.2)
             ax.annotate(f"limit {si_quantity(limits[j], unit)}", (0.02, limits[j]),

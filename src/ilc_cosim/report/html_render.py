@@ -76,7 +76,7 @@ def _figure(f: FigureBlock, number: int) -> str:
 
 
 def _equation(e: Equation) -> str:
-    data = base64.b64encode(equation_bytes(e.tex, "svg")).decode("ascii")
+    data = base64.b64encode(equation_bytes(e.tex, "svg", size=15)).decode("ascii")  # 16 px
     alt = html.escape(e.tex.strip("$"))
     return (f"<div class='eq'><img alt='{alt}' src='data:image/svg+xml;base64,{data}'>"
             f"<span class='label'>{html.escape(e.label)}</span></div>")

@@ -147,8 +147,9 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 150) -> Path:
     return path
 
 
-def equation_bytes(tex: str, fmt: str) -> bytes:
-    """The mathtext ``tex`` rendered as ``fmt`` (``svg`` or ``pdf``), tightly cropped."""
+def equation_bytes(tex: str, fmt: str, size: float = 11.0) -> bytes:
+    """The mathtext ``tex`` rendered as ``fmt`` (``svg`` or ``pdf``) at ``size`` pt,
+    tightly cropped."""
     import matplotlib
     from matplotlib import mathtext
     from matplotlib.font_manager import FontProperties
@@ -156,6 +157,6 @@ def equation_bytes(tex: str, fmt: str) -> bytes:
     buf = io.BytesIO()
     with matplotlib.rc_context({"mathtext.fontset": "stix", "svg.fonttype": "path",
                                 "pdf.fonttype": 42}):
-        mathtext.math_to_image(tex, buf, prop=FontProperties(family="STIXGeneral", size=11),
+        mathtext.math_to_image(tex, buf, prop=FontProperties(family="STIXGeneral", size=size),
                                dpi=72, format=fmt)
     return buf.getvalue()

@@ -136,7 +136,10 @@ def tolerance_figure(st: SweepTable) -> Figure | None:
             ax.plot(x[~hit], np.full((~hit).sum(), never), mk, mfc="none", color=st.colors[law],
                     ms=6)
         ax.axhline(never - 0.5, color="0.5", lw=0.6, ls=":")
+        ax.text(0.99, never - 0.45, "not reached", transform=ax.get_yaxis_transform(),
+                ha="right", va="bottom", fontsize=7, color="0.4")
         _axis(ax, st.column(st.rows, lab))
+        ax.set_ylim(0, never + 0.8)  # trial counts from 0, the never-reached row on top
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_xlabel(quantity_label(lab))
     unit = pretty_unit(st.error_unit)

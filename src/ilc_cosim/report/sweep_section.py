@@ -62,7 +62,9 @@ def _points(st: SweepTable) -> Table:
     names = ["point", "law", "outcome", "trials", "trials to tolerance",
              "final max |e|" + ("" if unit == "-" else f" ({unit})"),
              *(quantity_label(lab) for lab in st.labels)]
-    reasons = any(r[h.index("reason")] for r in st.rows)
+    ended = ("iteration_limit", "converged")  # their reason repeats the outcome
+    reasons = any(r[h.index("reason")] and r[h.index("law_status")] not in ended
+                  for r in st.rows)
     if reasons:
         cols.append("reason")
         names.append("reason")
@@ -73,6 +75,8 @@ def _points(st: SweepTable) -> Table:
             v = r[h.index(c)]
             if c == "iterations_to_tolerance" and v in (None, "") and st.tolerance is not None:
                 cells.append("not reached")
+            elif c == "reason" and r[h.index("law_status")] in ended:
+                cells.append("-")
             else:
                 cells.append(fmt(v) if isinstance(v, float) else ("-" if v in (None, "")
                                                                    else str(v)))
