@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -89,3 +91,33 @@ def arrays_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true"')
     state = build_test_fmu(THIRDPARTY / "arrays", "Arrays", root / "ArraysState.fmu", 3, md)
     return {"ok": ok, "state": state}
+
+
+# -- the report tests: a short run of the paper experiment (tests/report/) -------------
+# 1 s trials, 10 trials, every trial kept, with its convergence analysis and the committed
+# example's claim table: enough for every figure, table and section of a report.
+
+REPORT_EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "example-report"
+
+
+@pytest.fixture(scope="session")
+def short_run_dir(tmp_path_factory) -> Path:
+    from ilc_cosim.analysis import analyze_experiment, write_analysis
+    from ilc_cosim.config import paper_experiment
+    from ilc_cosim.results.run_store import record_run
+
+    cfg = paper_experiment()
+    cfg = dataclasses.replace(cfg, iterations=10,
+                              trial=dataclasses.replace(cfg.trial, duration=1.0))
+    out = tmp_path_factory.mktemp("short") / "paper"
+    record_run(cfg, out, quiet=True)
+    write_analysis(analyze_experiment(cfg, horizon=20), out, figures=False)
+    shutil.copy(REPORT_EXAMPLE / "data" / "claim.json", out / "claim.json")
+    return out
+
+
+@pytest.fixture
+def short_run(short_run_dir: Path):
+    from ilc_cosim.results.run_store import load_run
+
+    return load_run(short_run_dir)

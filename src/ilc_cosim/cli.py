@@ -467,6 +467,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "func", None) is None:  # a bare `ilc-cosim`: what can it do
         parser.print_help()
         return EXIT_OK
+    global _PRINTER
+    _PRINTER = WarningPrinter()  # each warning once per command, not once per process
     with printed_warnings(_PRINTER):
         return _dispatch(args)
 

@@ -18,6 +18,7 @@ from conftest import misbehave_experiment
 from tomli_w_fallback import dumps
 
 from ilc_cosim.config import parse_experiment
+from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.master.experiment import run_experiment
 from ilc_cosim.results.run_store import load_run
 
@@ -193,13 +194,28 @@ def _wait_gone(pids: list[int], timeout: float) -> list[int]:
     return [p for p in pids if _alive(p)]
 
 
+def _wait_for_trials(run_dir: Path, n: int, timeout: float) -> None:
+    """Wait until the run being written holds ``n`` complete trials of its first law."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            run = load_run(run_dir)
+            if run.complete_trials(run.law_names[0]) >= n:
+                return
+        except (ConfigError, OSError, KeyError):  # not created yet, or mid-creation
+            pass
+        time.sleep(0.05)
+    pytest.fail(f"{run_dir}: no {n} complete trial(s) within {timeout} s")
+
+
 def test_ctrl_c_in_process_saves_and_exits_130(misbehave_fmu, tmp_path) -> None:
-    # 1 s trials, many iterations: interrupted once the progress bar shows trial 1 done
+    # 1 s trials, many iterations: interrupted once the run directory holds trial 1
+    # (stderr is a pipe: no progress bar to watch, one line per law at its end)
     toml = _toml(tmp_path, misbehave_fmu, "none", isolated=False, iterations=20000,
                  duration=1.0)
     proc = _cli(toml, tmp_path / "run")
     try:
-        _wait_for(proc.stderr, b"| 1/20000", 60)
+        _wait_for_trials(tmp_path / "run", 1, 60)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
     finally:

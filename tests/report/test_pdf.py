@@ -4,6 +4,7 @@ a table of contents and page numbers; its figures are vector (no raster images).
 
 from __future__ import annotations
 
+import io
 import re
 from html.parser import HTMLParser
 
@@ -22,7 +23,8 @@ def written(short_run_dir, tmp_path_factory):
 
     run = load_run(short_run_dir)
     html_path, pdf_path = write_report(run, tmp_path_factory.mktemp("rep"))
-    return report_document(run), html_path, PdfReader(pdf_path)
+    # read from bytes: a reader of the path holds the file open until garbage collection
+    return report_document(run), html_path, PdfReader(io.BytesIO(pdf_path.read_bytes()))
 
 
 def _lines(reader: PdfReader) -> list[str]:
