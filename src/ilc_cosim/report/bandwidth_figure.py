@@ -8,7 +8,7 @@ import numpy as np
 
 from ilc_cosim.atomic import atomic_path
 
-__all__ = ["bandwidth_figure", "BANDWIDTH_TITLE"]
+__all__ = ["bandwidth_figure", "bandwidth_fig", "BANDWIDTH_TITLE"]
 
 BANDWIDTH_TITLE = ("The Q-filter trade-off: per cut-off, the learning rate the analysis "
                    "predicts (lines) and the co-simulation shows (markers), and the error "
@@ -17,14 +17,27 @@ BANDWIDTH_TITLE = ("The Q-filter trade-off: per cut-off, the learning rate the a
 
 
 def bandwidth_figure(study: dict, path: str | Path):
-    """Write the figure of a :func:`~ilc_cosim.sweep.bandwidth.bandwidth_study` result;
-    returns the matplotlib figure (closed) for inspection."""
+    """Write the figure of a :func:`~ilc_cosim.sweep.bandwidth.bandwidth_study` result
+    to ``path`` (PNG); returns the matplotlib figure (closed) for inspection."""
+    import matplotlib.pyplot as plt
+
+    fig = bandwidth_fig(study)
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return fig
+
+
+def bandwidth_fig(study: dict):
+    """The matplotlib figure of a bandwidth study (not saved)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
-    fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 4))
+    fig = Figure(figsize=(11, 4))
+    a0, a1 = fig.subplots(1, 2)
     styles = {"dct": ("C0", "o", "DCT (contraction)"), "filtfilt": ("C3", "s", "filtfilt")}
     for method, (color, marker, label) in styles.items():
         rows = sorted((r for r in study["rows"] if r["method"] == method),
@@ -52,8 +65,4 @@ def bandwidth_figure(study: dict, path: str | Path):
     a1.set_title("error left: the floor below, slow divergence above", fontsize=9)
     a1.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
     return fig
