@@ -32,7 +32,8 @@ def test_fmu_reproduces_casadi_plant(build_robot3r_fmu, fmi_version, n_substeps)
     y_ref = run_trial(CasadiPlant(MODEL, n_substeps=n_substeps), 10.0, 1e-3)
     assert np.all(np.isfinite(y_fmu))
     assert np.ptp(y_ref[:, 0]) > 1.0  # the arm really moves
-    assert np.max(np.abs(y_fmu - y_ref)) <= 1e-12
+    # the FMU runs CasADi's generated C of the same RK4 substep: bit for bit (fmus/README)
+    np.testing.assert_array_equal(y_fmu, y_ref)
 
 
 @pytest.mark.parametrize("fmi_version", VERSIONS)
@@ -63,7 +64,7 @@ def test_parameters_and_start_values_match_casadi_plant(build_robot3r_fmu, fmi_v
     y_default = run_trial(CasadiPlant(MODEL), 2.0)
     assert y_fmu[0, 0] == 0.4
     assert np.max(np.abs(y_fmu - y_default)) > 0.1
-    assert np.max(np.abs(y_fmu - y_ref)) <= 1e-12
+    np.testing.assert_array_equal(y_fmu, y_ref)  # bit for bit, as above (measured 0.0)
 
 
 @pytest.mark.parametrize("fmi_version", VERSIONS)

@@ -42,6 +42,43 @@ def test_gain_bounds_cover_every_value_the_law_takes() -> None:
     assert np.all(kd >= float(kd_lo) - 1e-12) and np.all(kd <= float(kd_hi) + 1e-12)
 
 
+def test_self_learning_gain_bounds_are_attained_not_just_valid() -> None:
+    """The planted bug 'kp upper bound a_p + 2 b_p': every value inside a bound that is
+    too wide still passes the test above, so check that each bound is the value the gain
+    takes at zero or very large error (sech(4 * 20) and exp(-3 * 20) vanish in floating
+    point, so these values are exact)."""
+    (kp_lo, kp_hi), (kd_lo, kd_hi) = (tuple(np.asarray(b, float).ravel() for b in pair)
+                                      for pair in SL.bounds(2))
+    kp, kd = eval_gains(SL, [0.0, 20.0])
+    np.testing.assert_array_equal(kp_lo, [2.0, 2.0])
+    np.testing.assert_array_equal(kp_hi, [5.0, 5.0])  # a_p + b_p
+    assert kp[0] == kp_lo[0] and kp[1] == kp_hi[0]  # inf at e = 0, sup as |e| -> inf
+    kd_far = eval_gains(SL, [20.0, -20.0])[1]
+    np.testing.assert_array_equal(kd_lo, [0.5, 0.5])  # a_d, as e -> +inf
+    np.testing.assert_array_equal(kd_hi, [2.0, 2.0])  # a_d + b_d, as e -> -inf
+    np.testing.assert_array_equal(kd_far, [0.5, 2.0])
+    per_signal = SelfLearningGains(a_p=[1.0, 2.0], b_p=[3.0, 4.0], c_p=1.0, a_d=[0.1, 0.2],
+                                   b_d=[0.3, 0.4], c_d=1.0, d_d=1.0)
+    (lo, hi), (dlo, dhi) = (tuple(np.asarray(b, float).ravel() for b in pair)
+                            for pair in per_signal.bounds(2))
+    np.testing.assert_array_equal(np.concatenate([lo, hi, dlo, dhi]),
+                                  [1.0, 2.0, 4.0, 6.0, 0.1, 0.2, 0.4, 0.2 + 0.4])
+    (flo, fhi), (fdlo, fdhi) = FixedGains(kp=[1.0, 2.0], kd=3.0).bounds(2)
+    for got, want in ((flo, [1.0, 2.0]), (fhi, [1.0, 2.0]), (fdlo, [3.0, 3.0]),
+                      (fdhi, [3.0, 3.0])):
+        np.testing.assert_array_equal(np.asarray(got, float).ravel(), want)
+
+
+def test_gains_and_laws_are_frozen() -> None:
+    import dataclasses
+
+    law = LearningLaw("l", FixedGains(kp=1.0, kd=1.0))
+    for obj, field in ((SL, "a_p"), (FixedGains(1.0, 1.0), "kp"), (law, "mode"),
+                       (QFilter(1.0), "cutoff")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(obj, field, 0.0)
+
+
 def test_incremental_gain_is_kp_plus_kp_prime_times_e() -> None:
     law = LearningLaw("sl", SL)
     jac = law.increment_jacobians(1)

@@ -43,12 +43,14 @@ def test_sweeps_equal_the_dense_lifted_plant(native) -> None:
     # independent construction of the Markov parameters G[k, s] = C_k A_k..A_{s+1} B_s
     k, s = 7, 3
     ref = c[k] @ a[k] @ a[k - 1] @ a[k - 2] @ a[k - 3] @ b[s]
-    assert np.allclose(g[3 * k:3 * k + 3, 2 * s:2 * s + 2], ref, rtol=1e-13, atol=0)
+    # products in another order: measured 2.8e-15 relative, 3e-14 is 10x
+    assert np.allclose(g[3 * k:3 * k + 3, 2 * s:2 * s + 2], ref, rtol=3e-14, atol=0)
     assert np.all(g[:3 * 3, 2 * 3:] == 0.0)  # causal: no output before its input
     du, w = RNG.standard_normal((25, 2)), RNG.standard_normal((25, 3))
-    # tolerance: one sweep of 25 small products against one dense product, ~1e-14
-    assert np.allclose(model.apply(du).ravel(), g @ du.ravel(), rtol=0, atol=1e-11)
-    assert np.allclose(model.adjoint(w).ravel(), g.T @ w.ravel(), rtol=0, atol=1e-11)
+    # one sweep of 25 small products against one dense product (values up to ~20):
+    # measured 1.7e-14 (apply) and 3.2e-14 (adjoint); 3e-13 is ~10x
+    assert np.allclose(model.apply(du).ravel(), g @ du.ravel(), rtol=0, atol=3e-13)
+    assert np.allclose(model.adjoint(w).ravel(), g.T @ w.ravel(), rtol=0, atol=3e-13)
 
 
 @pytest.mark.parametrize("native", [True, False], ids=["C", "numpy"])
@@ -60,10 +62,11 @@ def test_riccati_solve_equals_the_dense_norm_optimal_form(native) -> None:
     eps, u = RNG.standard_normal((25, 3)), RNG.standard_normal((25, 2))
     du = solver.solve(eps, u).ravel()
     ref = dense_noilc(model.dense(), eps, u, w, r, s, 25)
-    # both backward-stable direct solves of a system with condition ~1e5: ~1e-12 relative
-    assert np.max(np.abs(du - ref)) <= 1e-10 * np.max(np.abs(ref))
+    # both backward-stable direct solves of a system with condition ~1e5: measured 1.6e-13
+    # (Riccati) and 2.1e-13 (dense) relative; 2e-12 is ~10x
+    assert np.max(np.abs(du - ref)) <= 2e-12 * np.max(np.abs(ref))
     dense = DenseSolver(DenseModel(model.dense(), 25), w, r + s, s).solve(eps, u).ravel()
-    assert np.max(np.abs(dense - ref)) <= 1e-10 * np.max(np.abs(ref))
+    assert np.max(np.abs(dense - ref)) <= 2e-12 * np.max(np.abs(ref))
 
 
 def test_riccati_without_input_weight_is_the_inverse_model() -> None:

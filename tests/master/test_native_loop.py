@@ -1,6 +1,7 @@
 """The compiled trial loop (C, calling the FMU's FMI functions) against the Python loop:
-identical results to 1e-12, on our FMUs (FMI 2 and 3) and on a third-party FMU,
-including a doStep that fails mid-trial."""
+identical results bit for bit (the README's claim; measured difference exactly 0.0), on
+our FMUs (FMI 2 and 3) and on a third-party FMU, including a doStep that fails
+mid-trial."""
 
 from __future__ import annotations
 
@@ -27,9 +28,13 @@ def assert_same(native, python) -> None:
     for a, b in zip(native.laws, python.laws, strict=True):
         assert a.verdict == b.verdict
         for ta, tb in zip(a.trials, b.trials, strict=True):
-            for field in ("y", "u", "e", "de", "kp", "kd"):
-                np.testing.assert_allclose(getattr(ta, field), getattr(tb, field),
-                                           rtol=0, atol=1e-12, err_msg=field)
+            for field in ("y", "u", "u_ff", "e", "de", "kp", "kd"):
+                # the same arithmetic in the same order (the law's generated C, the same
+                # FMU calls): bit for bit, NaN rows after a failure included
+                np.testing.assert_array_equal(getattr(ta, field), getattr(tb, field),
+                                              err_msg=field)
+        for ma, mb in zip(a.metrics, b.metrics, strict=True):
+            assert repr(ma) == repr(mb)  # every figure, to the last bit (repr: NaN == NaN)
             assert ta.failure == tb.failure
 
 

@@ -40,12 +40,15 @@ def test_fmu_and_casadi_plants_give_the_same_metrics(fmu_result) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InitialConditionWarning)
         ref = run_experiment(short_paper("casadi"), quiet=True, keep_trials=True)
+    # the FMU evaluates CasADi's generated RK4 substep, the CasADi plant the same function
+    # (fmus/README.md: "FMU and Python agree bit for bit"): measured difference 0.0
     for a, b in zip(fmu_result.laws, ref.laws, strict=True):
         for ma, mb in zip(a.metrics, b.metrics, strict=True):
-            for sig in ma.max_abs_error:
-                assert ma.max_abs_error[sig] == pytest.approx(mb.max_abs_error[sig], abs=1e-9)
-                assert ma.rms_error[sig] == pytest.approx(mb.rms_error[sig], abs=1e-9)
-        np.testing.assert_allclose(a.trials[-1].y, b.trials[-1].y, rtol=0, atol=1e-9)
+            assert repr(ma) == repr(mb)  # every figure, to the last bit (repr: NaN == NaN)
+        for ta, tb in zip(a.trials, b.trials, strict=True):
+            for field in ("y", "u", "u_ff", "e", "de", "kp", "kd"):
+                np.testing.assert_array_equal(getattr(ta, field), getattr(tb, field),
+                                              err_msg=field)
 
 
 def test_learning_reduces_the_error_and_warns_about_the_initial_state(fmu_result) -> None:

@@ -184,9 +184,9 @@ def test_identification_is_fast_and_states_its_error(arrays_fmus, hard_stop_fmu)
     assert info_b["steps"] == (2 * 2 + 2) * n  # 2 pulse pairs + the random check
     assert info_p["steps"] == 2 * 2 * n * n
     # LTI: the batched and the one-trial-per-pulse G agree; central differences of a
-    # linear plant, rounding only: measured 0 (identical arithmetic per column)
-    assert np.max(np.abs(g_b - g_p)) <= 1e-12 * np.max(np.abs(g_p))
-    assert info_b["relative_error"] < 1e-12  # measured 2e-16
+    # linear plant, rounding only: measured 0 (identical arithmetic per column), so exact
+    np.testing.assert_array_equal(g_b, g_p)
+    assert info_b["relative_error"] < 2e-15  # measured 2e-16 (10x)
     # the bouncing mass is not LTI about rest: batched misses much, auto falls back
     with FmuPlant(hard_stop_fmu, inputs=["F"], outputs=["pos", "vel"], solver="rk4",
                   n_substeps=1, parameters={"pos0": 0.9}) as fp:

@@ -75,9 +75,10 @@ def test_forward_dynamics_matches_newton_euler(model):
         # tau_NE already includes the friction torque b * qd.
         tau = inverse_dynamics(x[:3, k], x[3:, k], xdot[3:, k], sets[k])
         rel[k] = np.max(np.abs(tau - u[:, k])) / max(1.0, np.max(np.abs(u[:, k])))
-    # Measured max: 9.9e-14 (seed above).
+    # Measured max: 9.9e-14 (seed above): the README's "to 1e-13". Two derivations of the
+    # same physics differ by rounding only; 1e-12 (10x) leaves room for another libm.
     print(f"Newton-Euler vs Lagrange: max relative torque difference {rel.max():.2e}")
-    assert rel.max() < 1e-10
+    assert rel.max() < 1e-12
 
 
 def test_mass_matrix_symmetric_positive_definite_and_matches_newton_euler(model):
@@ -93,16 +94,18 @@ def test_mass_matrix_symmetric_positive_definite_and_matches_newton_euler(model)
     for k in range(N_RANDOM):
         m = mass[:, k, :]
         scale = np.max(np.abs(m))
-        np.testing.assert_allclose(m, m.T, rtol=0, atol=1e-12 * scale)
+        # tolerances 10x the measured maxima over the 50 sets (seed 7), relative to max|M|:
+        # symmetry 7.2e-15, Hessian of T 8.3e-14, Newton-Euler columns 8.3e-14
+        np.testing.assert_allclose(m, m.T, rtol=0, atol=7e-14 * scale)
         assert np.linalg.eigvalsh(0.5 * (m + m.T)).min() > 0
-        np.testing.assert_allclose(mass_t[:, k, :], m, rtol=0, atol=1e-10 * scale)
+        np.testing.assert_allclose(mass_t[:, k, :], m, rtol=0, atol=8e-13 * scale)
         # Column j of M is the Newton-Euler torque for qdd = e_j at rest, minus gravity.
         q, zero = x[:3, k], np.zeros(3)
         gravity = inverse_dynamics(q, zero, zero, sets[k])
         m_ne = np.column_stack(
             [inverse_dynamics(q, zero, e, sets[k]) - gravity for e in np.eye(3)]
         )
-        np.testing.assert_allclose(m_ne, m, rtol=0, atol=1e-10 * scale)
+        np.testing.assert_allclose(m_ne, m, rtol=0, atol=8e-13 * scale)
 
 
 def test_gravity_torque_of_stretched_arm(model):

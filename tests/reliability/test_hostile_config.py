@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from ilc_cosim.cli import main
 from ilc_cosim.config import ExperimentConfig, builtin_toml_text, load_experiment, parse_experiment
+from ilc_cosim.config_writer import experiment_toml
 from ilc_cosim.exceptions import ConfigError
 from ilc_cosim.learning import FixedGains, LearningLaw, QFilter, SelfLearningGains
 
@@ -131,12 +132,18 @@ def _mutated_paper(draw):
     return data
 
 
-def _parse_or_config_error(data) -> None:
+def _parse_or_config_error(data) -> str:
+    """Parse ``data``: a ConfigError, or a configuration that survives a round trip
+    through the TOML writer unchanged (so a document that parsed into something else
+    than it says fails here). Returns ``"valid"`` or ``"error"``."""
     try:
         cfg = parse_experiment(data, "prop.toml")
     except ConfigError:
-        return
+        return "error"
     assert isinstance(cfg, ExperimentConfig)
+    again = parse_experiment(tomllib.loads(experiment_toml(cfg)), "prop.toml")
+    assert again == cfg
+    return "valid"
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -179,15 +186,47 @@ def test_law_parameters_are_valid_or_config_error(kp, kd, mode, lead, forgetting
 @settings(max_examples=200, deadline=None)
 @given(st.lists(_gain, min_size=7, max_size=7))
 def test_self_learning_gains_are_valid_or_config_error(values) -> None:
+    """Accepted exactly when every parameter is a number or a non-empty list of finite
+    numbers >= 0 (c_d > 0), and then stored as tuples of those floats."""
+
+    def entries(v):
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return [v]
+        if isinstance(v, tuple) and v and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            return list(v)
+        return None
+
+    expected_ok = all(
+        (xs := entries(v)) is not None
+        and all(math.isfinite(x) and (x > 0 if i == 5 else x >= 0) for x in xs)
+        for i, v in enumerate(values))
     try:
-        SelfLearningGains(*values)
+        gains = SelfLearningGains(*values)
     except ConfigError:
-        pass
+        assert not expected_ok, values
+        return
+    assert expected_ok, values
+    for i, name in enumerate(("a_p", "b_p", "c_p", "a_d", "b_d", "c_d", "d_d")):
+        assert getattr(gains, name) == tuple(float(x) for x in entries(values[i]))
 
 
 def test_hypothesis_examples_reach_valid_configs() -> None:
-    """The mutation strategy keeps some documents valid (so both outcomes are exercised)."""
-    assert isinstance(parse_experiment(_paper(), "prop.toml"), ExperimentConfig)
+    """The mutation strategy reaches both outcomes: mutated documents that are still valid
+    (not only the unmutated paper) and ones that are ConfigErrors."""
+    outcomes: dict[str, int] = {"valid": 0, "error": 0, "valid_mutated": 0}
+
+    @settings(max_examples=150, deadline=None, derandomize=True, database=None,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(_mutated_paper())
+    def collect(data) -> None:
+        outcome = _parse_or_config_error(data)
+        outcomes[outcome] += 1
+        if outcome == "valid" and data != PAPER:
+            outcomes["valid_mutated"] += 1
+
+    collect()
+    assert outcomes["error"] > 0 and outcomes["valid_mutated"] > 0, outcomes
 
 
 def test_relative_fmu_path_resolves_next_to_the_file(tmp_path: Path) -> None:

@@ -32,6 +32,7 @@ def test_saved_files_are_reviewable_text_and_roundtrip_exactly(tiny_result, tmp_
     policy = json.loads((out / "policy.json").read_text())
     assert policy == {"format": FORMAT, "rtol": 0.01, "atol": 1e-9,
                       "columns": ["max_abs_error", "rms_error"],
+                      "accept_improvements": False,  # two-sided by default
                       "run": {"name": "tiny", "source": "<python>"}}
     _, curves = load_baseline(out)
     m = tiny_result.law("fast").metrics[3]
@@ -84,8 +85,10 @@ def test_within_tolerance_passes_and_cli_tolerance_overrides_policy(
         check_baseline(worse, base, rtol=-1.0)
 
 
-def test_improvement_passes_and_is_listed(tiny_run, perturbed_run, tmp_path):
-    base = save_baseline(tiny_run, tmp_path / "base", rtol=0.01, atol=0.0)
+def test_improvement_passes_and_is_listed_when_accepted(tiny_run, perturbed_run, tmp_path):
+    base = save_baseline(tiny_run, tmp_path / "base", rtol=0.01, atol=0.0,
+                         accept_improvements=True)
+    assert json.loads((base / "policy.json").read_text())["accept_improvements"] is True
     better = perturbed_run(tiny_run, 0.5, law="p")
     result = check_baseline(better, base)
     assert result.ok
@@ -94,6 +97,50 @@ def test_improvement_passes_and_is_listed(tiny_run, perturbed_run, tmp_path):
     assert all(d.relative == pytest.approx(-0.5) for d in result.improvements)
     assert "improved:" in result.summary()
     assert "regressed:" not in result.summary()
+    assert "one-sided" in result.summary()
+
+
+def test_two_sided_by_default_a_drop_beyond_the_band_fails(tiny_run, perturbed_run,
+                                                             tmp_path):
+    """A metric biased low (e.g. RMS divided by one sample too many) looks like an
+    improvement: by default it fails, naming the item; the override accepts it."""
+    base = save_baseline(tiny_run, tmp_path / "base", rtol=0.01, atol=0.0)
+    lower = perturbed_run(tiny_run, 0.95, law="fast", signal="y", iteration=4,
+                          column="rms_error")
+    result = check_baseline(lower, base)
+    assert not result.ok
+    (f,) = result.failures
+    assert (f.law, f.iteration, f.column, f.below) == ("fast", 4, "rms_error", True)
+    assert result.improvements == (f,)
+    text = result.summary()
+    assert "FAILED" in text and "two-sided" in text and "regressed:" not in text
+    assert "law 'fast', signal 'y', iteration 4, rms_error" in text
+    assert "-5.00%" in text and "accept_improvements" in text
+    accepted = check_baseline(lower, base, accept_improvements=True)
+    assert accepted.ok and accepted.improvements == (f,)
+    # inside the band either way passes: 0.995 and 1.005 of the baseline
+    assert check_baseline(perturbed_run(tiny_run, 0.995), base).ok
+    assert check_baseline(perturbed_run(tiny_run, 1.005), base).ok
+    # just inside the band passes, both sides; just past it fails, both sides
+    for factor, ok in ((0.9901, True), (1.0099, True), (0.9899, False), (1.0101, False)):
+        assert check_baseline(perturbed_run(tiny_run, factor), base).ok is ok, factor
+
+
+def test_accept_improvements_in_policy_json_is_validated(tiny_run, tmp_path):
+    base = save_baseline(tiny_run, tmp_path / "base")
+    policy = json.loads((base / "policy.json").read_text())
+    (base / "policy.json").write_text(json.dumps({**policy, "accept_improvements": "yes"}))
+    with pytest.raises(RegressionError, match="accept_improvements: expected true or false"):
+        check_baseline(tiny_run, base)
+
+
+def test_cli_helper_two_sided_exit_code(tiny_run_dir, perturbed_run_dir, tmp_path, capsys):
+    base = tmp_path / "base"
+    assert baseline_main_save(tiny_run_dir, base, 0.01, None) == 0
+    lower = perturbed_run_dir(tiny_run_dir, 0.5, law="p")
+    assert baseline_main_check(lower, base, None, None, None) == 1
+    assert "lower than the baseline beyond the tolerance" in capsys.readouterr().out
+    assert baseline_main_check(lower, base, None, None, None, accept_improvements=True) == 0
 
 
 def test_missing_items_fail_and_extra_items_are_reported(tiny_run, tmp_path):

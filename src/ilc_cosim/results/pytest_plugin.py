@@ -71,6 +71,7 @@ class RegressionChecker:
         baseline_dir: str | os.PathLike,
         rtol: float | None = None,
         atol: float | None = None,
+        accept_improvements: bool | None = None,
     ) -> CheckResult:
         """Check (or regenerate) the baseline; fail the test on a regression.
 
@@ -80,6 +81,8 @@ class RegressionChecker:
         baseline_dir : path
         rtol, atol : float, optional
             Override the policy's tolerances (when regenerating: the tolerances to store).
+        accept_improvements : bool, optional
+            Override the policy's two-sided check (when regenerating: what to store).
 
         Returns
         -------
@@ -97,10 +100,11 @@ class RegressionChecker:
 
         root = Path(baseline_dir)
         if self.regen:
-            keep_rtol, keep_atol = DEFAULT_RTOL, DEFAULT_ATOL
+            keep_rtol, keep_atol, keep_accept = DEFAULT_RTOL, DEFAULT_ATOL, False
             try:
                 policy, _ = load_baseline(root)
                 keep_rtol, keep_atol = policy.rtol, policy.atol
+                keep_accept = policy.accept_improvements
             except RegressionError:
                 pass
             save_baseline(
@@ -108,10 +112,13 @@ class RegressionChecker:
                 root,
                 rtol=keep_rtol if rtol is None else rtol,
                 atol=keep_atol if atol is None else atol,
+                accept_improvements=(keep_accept if accept_improvements is None
+                                     else accept_improvements),
             )
             warnings.warn(f"ilc_regression: baseline regenerated in {root}", UserWarning,
                           stacklevel=2)
-        result = check_baseline(result_or_run_dir, root, rtol=rtol, atol=atol)
+        result = check_baseline(result_or_run_dir, root, rtol=rtol, atol=atol,
+                                accept_improvements=accept_improvements)
         if not result.ok:
             pytest.fail(
                 f"{result.summary()}\n(if the change is intended, rerun with {ENV_VAR}=1 "

@@ -12,15 +12,20 @@ Tolerance policy
 Every ``(law, signal, iteration, column)`` value is checked on its own, with a relative
 plus an absolute tolerance (signal units)::
 
-    limit = baseline + atol + rtol * |baseline|
-    pass  if current <= limit
+    band = atol + rtol * |baseline|
+    pass  if |current - baseline| <= band
 
-The check is one-sided because the curves are errors: a current error *below* the
-baseline is an improvement and passes. Improvements larger than the tolerance band
-(``current < baseline - atol - rtol * |baseline|``) are listed separately in
-:attr:`CheckResult.improvements` so that a reviewer can decide to tighten the baseline;
-smaller differences are numerical noise and are not listed. A non-finite current value
-fails. A law, signal or iteration of the baseline that is missing from the current run
+The check is **two-sided** by default: a value that moved *down* by more than the band
+is a change too, and fails. The curves are errors, so a lower value looks like an
+improvement, but a metric that is biased low (a wrong normalisation, a sample left out)
+looks exactly the same; a baseline that only fails when errors grow would let it pass.
+A reviewer who has checked that a lower error is real accepts it explicitly: with
+``accept_improvements`` (``"accept_improvements": true`` in ``policy.json``, or the
+argument of :func:`check_baseline` / :func:`save_baseline`) only ``current <= baseline +
+band`` is required. Either way, values below the band are listed in
+:attr:`CheckResult.improvements` (and, unless accepted, among the failures); smaller
+differences are numerical noise and are not listed. A non-finite current value fails.
+A law, signal or iteration of the baseline that is missing from the current run
 fails; ones present only in the current run are reported in :attr:`CheckResult.extra`
 but do not fail. ``rtol``/``atol`` given to :func:`check_baseline` (e.g. on the command
 line) override those of ``policy.json``.
@@ -96,6 +101,9 @@ class Policy:
         The metric columns that are checked (a subset of :data:`COLUMNS`).
     run_name, run_source : str
         The run the baseline was taken from.
+    accept_improvements : bool
+        Let values below the tolerance band pass (one-sided check); default False: a
+        change in either direction beyond the band fails.
     """
 
     rtol: float = DEFAULT_RTOL
@@ -103,6 +111,7 @@ class Policy:
     columns: tuple[str, ...] = COLUMNS
     run_name: str = ""
     run_source: str = ""
+    accept_improvements: bool = False
 
     def __post_init__(self) -> None:
         for name in ("rtol", "atol"):
@@ -111,6 +120,9 @@ class Policy:
                 math.isfinite(value) and value >= 0
             ):
                 raise RegressionError(f"{name}: expected a finite number >= 0, got {value!r}")
+        if not isinstance(self.accept_improvements, bool):
+            raise RegressionError(f"accept_improvements: expected true or false, got "
+                                  f"{self.accept_improvements!r}")
         unknown = [c for c in self.columns if c not in COLUMNS]
         if unknown or not self.columns:
             raise RegressionError(
@@ -120,6 +132,11 @@ class Policy:
     def limit(self, baseline: float) -> float:
         """The largest current value that passes for ``baseline``."""
         return baseline + self.atol + self.rtol * abs(baseline)
+
+    def lower(self, baseline: float) -> float:
+        """The smallest current value that is not a change for ``baseline`` (below it: an
+        improvement, which fails unless :attr:`accept_improvements`)."""
+        return baseline - self.atol - self.rtol * abs(baseline)
 
 
 @dataclass(frozen=True)
@@ -137,6 +154,8 @@ class Deviation:
     current: float
     limit: float
     missing: bool = False
+    #: True for a value below the tolerance band (an improvement, or a bias)
+    below: bool = False
 
     @property
     def relative(self) -> float:
@@ -152,6 +171,14 @@ class Deviation:
         if self.missing:
             return (f"{where}{self.column}: missing from the current run "
                     f"(baseline {self.baseline:.6g})")
+        if self.below:
+            band = self.limit - self.baseline
+            return (
+                f"{where}{self.column}: baseline {self.baseline:.6g}, current "
+                f"{self.current:.6g} ({self.relative:+.2%}; below the band "
+                f"{self.baseline - band:.6g}: lower, but a change; accept it with "
+                f"accept_improvements)"
+            )
         return (
             f"{where}{self.column}: baseline {self.baseline:.6g}, current {self.current:.6g} "
             f"({self.relative:+.2%}; limit {self.limit:.6g})"
@@ -168,7 +195,8 @@ class CheckResult:
     policy : Policy
         The policy applied (with any ``rtol``/``atol`` overrides).
     failures : tuple of Deviation
-        Values above their limit, non-finite, or missing from the current run.
+        Values above their limit, non-finite, missing from the current run, or (unless
+        the policy accepts improvements) below the tolerance band.
     improvements : tuple of Deviation
         Values below the baseline by more than the tolerance band.
     extra : tuple of (law, signal, iteration)
@@ -199,11 +227,17 @@ class CheckResult:
         verdict = "PASSED" if self.ok else "FAILED"
         lines = [
             f"baseline check {verdict} against {self.baseline_dir} "
-            f"(rtol={p.rtol:g}, atol={p.atol:g}; columns {', '.join(p.columns)}): "
+            f"(rtol={p.rtol:g}, atol={p.atol:g}, "
+            f"{'one-sided' if p.accept_improvements else 'two-sided'}; "
+            f"columns {', '.join(p.columns)}): "
             f"{self.n_checked} values checked, {len(self.failures)} failed, "
             f"{len(self.improvements)} improved, {len(self.extra)} extra"
         ]
-        for title, items in (("regressed", self.failures), ("improved", self.improvements)):
+        lower = ("improved" if p.accept_improvements else
+                 "lower than the baseline beyond the tolerance (a change: fails unless "
+                 "accept_improvements)")
+        for title, items in (("regressed", [d for d in self.failures if not d.below]),
+                             (lower, self.improvements)):
             if items:
                 lines.append(f"{title}:")
                 lines += [f"  {d.describe()}" for d in items[:_MAX_LISTED]]
@@ -259,7 +293,8 @@ def _read_policy(path: Path) -> Policy:
         raise RegressionError(
             f"{path}: unknown baseline format: expected {FORMAT!r}, got {data.get('format')!r}"
         )
-    unknown = sorted(set(data) - {"format", "rtol", "atol", "columns", "run"})
+    unknown = sorted(set(data) - {"format", "rtol", "atol", "columns", "run",
+                                  "accept_improvements"})
     if unknown:
         raise RegressionError(f"{path}: unknown keys {unknown}")
     run = data.get("run", {})
@@ -273,6 +308,7 @@ def _read_policy(path: Path) -> Policy:
             columns=tuple(columns),
             run_name=str(run.get("name", "")),
             run_source=str(run.get("source", "")),
+            accept_improvements=data.get("accept_improvements", False),
         )
     except RegressionError as exc:
         raise RegressionError(f"{path}: {exc}") from None
@@ -342,6 +378,7 @@ def save_baseline(
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
     columns: Sequence[str] = COLUMNS,
+    accept_improvements: bool = False,
 ) -> Path:
     """Write the baseline of ``run`` (``curves.csv`` and ``policy.json``) atomically.
 
@@ -354,13 +391,16 @@ def save_baseline(
         Tolerances stored in ``policy.json`` (``atol`` in signal units).
     columns : sequence of str
         Columns the check compares.
+    accept_improvements : bool
+        Store a one-sided policy (values below the band pass); default two-sided.
 
     Returns
     -------
     Path
         ``baseline_dir``.
     """
-    policy = Policy(rtol=rtol, atol=atol, columns=tuple(columns))
+    policy = Policy(rtol=rtol, atol=atol, columns=tuple(columns),
+                    accept_improvements=accept_improvements)
     curves, name, source = _run_curves(_as_run(run))
     if not curves:
         raise RegressionError("the run holds no metrics; nothing to save as a baseline")
@@ -374,6 +414,7 @@ def save_baseline(
         "rtol": float(policy.rtol),
         "atol": float(policy.atol),
         "columns": list(policy.columns),
+        "accept_improvements": policy.accept_improvements,
         "run": {"name": name, "source": source},
     }
     root = Path(baseline_dir)
@@ -388,6 +429,7 @@ def check_baseline(
     *,
     rtol: float | None = None,
     atol: float | None = None,
+    accept_improvements: bool | None = None,
 ) -> CheckResult:
     """Compare the error curves of ``run`` against the baseline in ``baseline_dir``.
 
@@ -397,6 +439,8 @@ def check_baseline(
     baseline_dir : path
     rtol, atol : float, optional
         Override the tolerances of ``policy.json``.
+    accept_improvements : bool, optional
+        Override the policy's ``accept_improvements`` (default two-sided).
 
     Raises
     ------
@@ -405,7 +449,9 @@ def check_baseline(
     """
     root = Path(baseline_dir)
     policy, base = load_baseline(root)
-    overrides = {k: v for k, v in (("rtol", rtol), ("atol", atol)) if v is not None}
+    overrides = {k: v for k, v in (("rtol", rtol), ("atol", atol),
+                                   ("accept_improvements", accept_improvements))
+                 if v is not None}
     if overrides:
         policy = replace(policy, **overrides)
     current, _, _ = _run_curves(_as_run(run))
@@ -424,8 +470,11 @@ def check_baseline(
             c = now[column]
             if not c <= limit:  # also catches NaN
                 failures.append(Deviation(*key, column, b, c, limit))
-            elif c < b - (limit - b):
-                improvements.append(Deviation(*key, column, b, c, limit))
+            elif c < policy.lower(b):
+                below = Deviation(*key, column, b, c, limit, below=True)
+                improvements.append(below)
+                if not policy.accept_improvements:
+                    failures.append(below)
     extra = tuple(k for k in current if k not in base)
     return CheckResult(root, policy, tuple(failures), tuple(improvements), extra, n_checked,
                        base, current)
@@ -505,15 +554,18 @@ def baseline_main_check(
     rtol: float | None,
     atol: float | None,
     plot: Path | None,
+    accept_improvements: bool | None = None,
 ) -> int:
-    """``ilc-cosim baseline check``: print the summary; return 0 on pass, 1 on regression.
+    """``ilc-cosim baseline check``: print the summary; return 0 on pass, 1 on regression
+    (a change in either direction, unless ``accept_improvements``).
 
     Raises
     ------
     RegressionError, ConfigError
         For a missing or malformed baseline or run directory (exit code 2 in the CLI).
     """
-    result = check_baseline(load_run(run_dir), baseline_dir, rtol=rtol, atol=atol)
+    result = check_baseline(load_run(run_dir), baseline_dir, rtol=rtol, atol=atol,
+                            accept_improvements=accept_improvements)
     print(result.summary())
     if plot is not None:
         print(f"plot written to {plot_check(result, plot)}")
