@@ -54,10 +54,11 @@ PKG = Path("src/ilc_cosim")
 
 #: module (relative to src/ilc_cosim) -> the fast test files that exercise it
 _LAW_TESTS = ["tests/learning/test_laws.py", "tests/learning/test_in_the_loop.py",
-              "tests/analysis/test_learning_map.py", "tests/master/test_analytic.py"]
-_MASTER_TESTS = ["tests/master/test_analytic.py", "tests/master/test_metrics.py",
-                 "tests/learning/test_in_the_loop.py", "tests/master/test_sink.py",
-                 "tests/analysis/test_learning_map.py"]
+              "tests/analysis/test_learning_map.py", "tests/master/test_analytic.py",
+              "tests/learning/test_model_based_config.py", "tests/master/test_trial.py"]
+_MASTER_TESTS = ["tests/master/test_trial.py", "tests/master/test_analytic.py",
+                 "tests/master/test_metrics.py", "tests/learning/test_in_the_loop.py",
+                 "tests/master/test_sink.py", "tests/analysis/test_learning_map.py"]
 _ANALYSIS_TESTS = ["tests/analysis/test_learning_map.py", "tests/analysis/test_conditions.py",
                    "tests/analysis/test_growth_prediction.py",
                    "tests/analysis/test_paper_figures.py"]

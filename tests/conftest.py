@@ -1,14 +1,93 @@
-"""Shared pytest fixtures."""
+"""Shared pytest fixtures, and the rule that tests never write into the checkout.
+
+* Built FMUs of the built-in model go to a session-scoped temporary folder:
+  ``ILC_COSIM_FMU_DIR`` is set before any test runs (worker processes inherit it), unless
+  the caller set it; ``ensure_fmu`` would otherwise cache them in the checkout's
+  ``fmus/``.
+* Hypothesis keeps its example database and caches in the system temporary folder,
+  not in ``.hypothesis/`` of the working directory.
+* At the end of the session, ``git status --porcelain --ignored`` is compared with its
+  state at the start: a new untracked or ignored file or folder, or an ignored file that
+  was rewritten, fails the run and is named. Python's and pytest's own caches
+  (``__pycache__``, ``.pytest_cache``) are not counted, nor are edits of tracked files
+  (someone may be editing while the suite runs).
+"""
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 from fmu_testing import binary_member, compile_fmu_library, zip_fmu
+from hypothesis.configuration import set_hypothesis_home_dir
 
 THIRDPARTY = Path(__file__).parent / "data" / "thirdparty"
+REPO = Path(__file__).resolve().parents[1]
+_NOT_COUNTED = ("__pycache__", ".pytest_cache")
+
+# Hypothesis' example database and caches (default: .hypothesis/ in the working folder)
+set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "ilc-cosim-hypothesis")
+
+
+def checkout_state(root: Path = REPO) -> dict[str, int] | None:
+    """Untracked and ignored entries of ``git status --porcelain --ignored`` in ``root``
+    -> mtime (ns) of the path (0 for a folder), without Python's and pytest's caches;
+    None when git is unavailable or ``root`` is not a work tree."""
+    try:
+        out = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=root,
+                             capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if out.returncode != 0:
+        return None
+    state = {}
+    for line in out.stdout.splitlines():
+        if not line.startswith(("??", "!!")):  # tracked files: a developer may be editing
+            continue
+        path = line[3:].strip().strip('"')
+        if any(part in _NOT_COUNTED for part in Path(path).parts):
+            continue
+        full = root / path
+        state[line] = full.stat().st_mtime_ns if full.is_file() else 0
+    return state
+
+
+def checkout_writes(before: dict[str, int], after: dict[str, int]) -> list[str]:
+    """Entries of ``after`` that are new, or ignored files rewritten since ``before``."""
+    return sorted(k for k, v in after.items() if k not in before or before[k] != v)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if "ILC_COSIM_FMU_DIR" not in os.environ:
+        folder = tempfile.mkdtemp(prefix="ilc_test_fmus_")
+        os.environ["ILC_COSIM_FMU_DIR"] = folder
+        config._ilc_fmu_dir = folder  # type: ignore[attr-defined]
+    config._ilc_checkout = checkout_state()  # type: ignore[attr-defined]
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    config = session.config
+    folder = getattr(config, "_ilc_fmu_dir", None)
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
+        os.environ.pop("ILC_COSIM_FMU_DIR", None)
+    before = getattr(config, "_ilc_checkout", None)
+    after = checkout_state() if before is not None else None
+    if before is None or after is None:
+        return
+    written = checkout_writes(before, after)
+    if written:
+        reporter = config.pluginmanager.get_plugin("terminalreporter")
+        text = ("tests wrote into the checkout (git status --porcelain --ignored):\n  "
+                + "\n  ".join(written))
+        if reporter is not None:
+            reporter.write_line(text, red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 @pytest.fixture(scope="session")

@@ -163,3 +163,209 @@ def test_any_list_with_a_bad_entry_is_rejected(values: list[float], bad: float) 
     FixedGains(kp=values, kd=values)  # valid lists are accepted
     with pytest.raises(ConfigError, match="kp"):
         FixedGains(kp=[*values, bad], kd=1.0)
+
+
+# -- the law's parts, one by one (each test kills a class of mutants of law.py) ----------
+
+
+def test_mode_properties_truth_table() -> None:
+    g, fb = FixedGains(1.0, 1.0), FixedGains(2.0, 1.0)
+    table = {  # mode: (acts_in_trial, learns_between_trials, stores_applied_input)
+        "current": (True, False, True), "previous": (False, True, True),
+        "both": (True, True, True), "parallel": (True, True, False)}
+    for mode, expected in table.items():
+        law = LearningLaw("l", g, mode=mode, feedback=fb if mode == "parallel" else None)
+        assert (law.acts_in_trial, law.learns_between_trials,
+                law.stores_applied_input) == expected, mode
+
+
+def test_step_function_clips_to_the_law_limit_and_the_plant_limits() -> None:
+    g = FixedGains(kp=1.0, kd=0.0)
+    step = LearningLaw("l", g, input_limit=(2.0, 3.0, 4.0)).step_function(3)
+    u, _, _ = step(np.zeros(3), np.array([5.0, -5.0, 1.0]), np.zeros(3))
+    np.testing.assert_array_equal(np.asarray(u).ravel(), [2.0, -3.0, 1.0])
+    scalar = LearningLaw("l", g, input_limit=[2.5]).step_function(3)
+    u, _, _ = scalar(np.zeros(3), np.array([5.0, -5.0, 1.0]), np.zeros(3))
+    np.testing.assert_array_equal(np.asarray(u).ravel(), [2.5, -2.5, 1.0])
+    # plant limits (lo, hi) per input, infinite ones ignored, on top of the law's limit
+    lo, hi = np.array([-1.0, -np.inf, 0.5]), np.array([np.inf, 2.0, 0.75])
+    step = LearningLaw("l", g).step_function(3, (lo, hi))
+    for e, want in (([-7.0, 9.0, 0.0], [-1.0, 2.0, 0.5]), ([7.0, -9.0, 1.0], [7.0, -9.0, 0.75]),
+                    ([1e299, -1e299, 0.6], [1e299, -1e299, 0.6])):
+        u, _, _ = step(np.zeros(3), np.array(e), np.zeros(3))
+        np.testing.assert_array_equal(np.asarray(u).ravel(), want)
+    both = LearningLaw("l", g, input_limit=(0.9,)).step_function(3, (lo, hi))
+    u, _, _ = both(np.zeros(3), np.array([-7.0, 9.0, 0.0]), np.zeros(3))
+    np.testing.assert_array_equal(np.asarray(u).ravel(), [-0.9, 0.9, 0.5])
+
+
+def test_update_clips_and_shifts_past_the_trial_end() -> None:
+    law = LearningLaw("l", FixedGains(kp=1.0, kd=0.0), mode="previous", lead=5,
+                      input_limit=[10.0, 0.5])
+    u = np.zeros((3, 2))
+    e = np.array([[1.0, -1.0], [2.0, -2.0], [3.0, -3.0]])
+    out = law.update(u, e, np.zeros((3, 2)), 0.01)
+    # a lead beyond the trial repeats the last sample everywhere; then the limits
+    np.testing.assert_array_equal(out, [[3.0, -0.5]] * 3)
+    assert law.input_limit == (10.0, 0.5) and isinstance(law.input_limit, tuple)
+
+
+def test_parallel_mode_learns_on_the_stored_input_and_needs_it() -> None:
+    law = LearningLaw("l", FixedGains(2.0, 0.0), mode="parallel", lead=0,
+                      feedback=FixedGains(7.0, 0.0))
+    u_applied, u_ff = np.full((3, 1), 5.0), np.full((3, 1), 1.0)
+    e = np.array([[0.5], [1.0], [1.5]])
+    out = law.update(u_applied, e, np.zeros((3, 1)), 0.01, u_ff=u_ff)
+    np.testing.assert_array_equal(out[:, 0], [2.0, 3.0, 4.0])  # u_ff + 2 e, not u_applied
+    with pytest.raises(ConfigError, match="pass u_ff"):
+        law.update(u_applied, e, np.zeros((3, 1)), 0.01)
+    # in the trial: the fixed feedback (7 e), not the learning gains
+    u, kp, kd = law.step_function(1)(np.array([1.0]), np.array([0.5]), np.array([0.0]))
+    assert float(u) == 1.0 + 3.5 and float(kp) == 2.0
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"name": "not an identifier"}, "law name"),
+    ({"name": 3}, "law name"),
+    ({"gains": (1.0, 1.0)}, "gains must be FixedGains"),
+    ({"lead": True}, "lead expected an integer"),
+    ({"lead": 1.0}, "lead expected an integer"),
+    ({"lead": -1}, "lead expected an integer"),
+    ({"lead": 100_001}, "lead expected an integer"),
+    ({"forgetting": True}, "forgetting"),
+    ({"forgetting": -0.1}, "forgetting"),
+    ({"forgetting": float("nan")}, "forgetting"),
+    ({"forgetting": "0.1"}, "forgetting"),
+    ({"input_limit": (0.0,)}, "input_limit"),
+    ({"mode": "parallel"}, "needs fixed feedback"),
+    ({"mode": "parallel", "feedback": SL}, "needs fixed feedback"),
+    ({"feedback": FixedGains(1.0, 1.0)}, "only used by mode 'parallel'"),
+])
+def test_law_validation_names_the_problem(kwargs, match) -> None:
+    args = {"name": "l", "gains": FixedGains(1.0, 1.0), **kwargs}
+    with pytest.raises(ConfigError, match=match):
+        LearningLaw(**args)
+
+
+def test_law_boundaries_are_accepted() -> None:
+    g = FixedGains(1.0, 1.0)
+    assert LearningLaw("l", g, lead=100_000).lead == 100_000
+    assert LearningLaw("l", g, lead=0, forgetting=0).forgetting == 0
+    assert LearningLaw("l", g, forgetting=0.999).forgetting == 0.999
+    assert LearningLaw("l", SL).type_name == "self_learning"
+    assert LearningLaw("l", g).type_name == "pd"
+    law = LearningLaw("l", g)
+    assert (law.mode, law.lead, law.forgetting, law.q_filter, law.input_limit) == (
+        "current", 0, 0.0, None, None)
+
+
+def test_sizes_are_checked_for_every_per_signal_parameter() -> None:
+    g3 = FixedGains(kp=[1.0, 2.0, 3.0], kd=1.0)
+    LearningLaw("l", g3).check_size(3)
+    LearningLaw("l", FixedGains(1.0, 1.0)).check_size(3)  # one value serves every signal
+    for law, param, n in (
+            (LearningLaw("l", g3), "kp", 2),
+            (LearningLaw("l", FixedGains(1.0, 1.0), input_limit=(1.0, 2.0)), "input_limit", 3),
+            (LearningLaw("l", FixedGains(1.0, 1.0), mode="parallel",
+                         feedback=FixedGains(kp=[1.0, 2.0], kd=1.0)), "feedback.kp", 3)):
+        with pytest.raises(ConfigError, match=rf"{param} needs 1 or {n} values"):
+            law.check_size(n)
+        for build in (law.step_function, law.increment_jacobians,
+                      lambda k, law=law: law.increment_function(k, 4)):
+            with pytest.raises(ConfigError, match=f"needs 1 or {n} values"):
+                build(n)
+
+
+def test_per_signal_fixed_gains_evaluate_per_signal() -> None:
+    kp, kd = eval_gains(FixedGains(kp=[1.0, 2.0, 3.0], kd=[4.0, 5.0, 6.0]), [0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(kp, [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(kd, [4.0, 5.0, 6.0])
+    sl = SelfLearningGains(a_p=[1.0, 2.0], b_p=0.0, c_p=1.0, a_d=[3.0, 4.0], b_d=0.0,
+                           c_d=1.0, d_d=1.0)
+    kp, kd = eval_gains(sl, [0.5, -0.5])
+    np.testing.assert_array_equal(kp, [1.0, 2.0])
+    np.testing.assert_array_equal(kd, [3.0, 4.0])
+    with pytest.raises(ConfigError, match="expected 1 or 3 gain values, got 2"):
+        FixedGains(kp=[1.0, 2.0], kd=1.0).expressions(ca.SX.sym("e", 3))
+
+
+def test_gain_tuple_checks() -> None:
+    from ilc_cosim.learning.gains import as_gain_tuple
+
+    assert as_gain_tuple("kp", [1, 2], n=2) == (1.0, 2.0)
+    assert as_gain_tuple("kp", [1], n=3) == (1.0,)
+    assert as_gain_tuple("kp", 0) == (0.0,)
+    with pytest.raises(ConfigError, match=r"kp: expected 1 or 3 values, got 2"):
+        as_gain_tuple("kp", [1, 2], n=3)
+    with pytest.raises(ConfigError, match=r"kp: expected numbers, got True"):
+        as_gain_tuple("kp", [1.0, True])
+    with pytest.raises(ConfigError, match=r"kp: expected values >= 0, got -1.0"):
+        as_gain_tuple("kp", [-1.0])
+    with pytest.raises(ConfigError, match=r"c: expected values > 0, got 0.0"):
+        as_gain_tuple("c", [0.0], positive=True)
+    with pytest.raises(ConfigError, match="at least one value"):
+        as_gain_tuple("kp", [])
+    with pytest.raises(ConfigError, match="a number or a list"):
+        as_gain_tuple("kp", "1.0")
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"cutoff": 0.0}, "cutoff"), ({"cutoff": True}, "cutoff"), ({"cutoff": float("inf")},
+                                                               "cutoff"),
+    ({"cutoff": 1.0, "order": 0}, "order"), ({"cutoff": 1.0, "order": 9}, "order"),
+    ({"cutoff": 1.0, "order": True}, "order"), ({"cutoff": 1.0, "order": 2.0}, "order"),
+    ({"cutoff": 1.0, "method": "fir"}, "method"),
+])
+def test_q_filter_validation(kwargs, match) -> None:
+    with pytest.raises(ConfigError, match=match):
+        QFilter(**kwargs)
+
+
+def test_q_filter_defaults_boundaries_and_nyquist() -> None:
+    q = QFilter(5.0)
+    assert (q.order, q.method) == (2, "dct")
+    assert QFilter(1.0, 1).order == 1 and QFilter(1.0, 8).order == 8
+    with pytest.raises(ConfigError, match="Nyquist"):
+        QFilter(cutoff=500.0).coefficients(1e-3)  # exactly the Nyquist frequency
+    b, a = QFilter(cutoff=499.0).coefficients(1e-3)
+    assert len(b) == len(a) == 3
+
+
+def test_filtfilt_on_a_trial_shorter_than_its_padding() -> None:
+    """padlen = min(3 max(len a, len b), n - 1): a 5-sample trial with an order-2 filter
+    pads 4 samples (scipy's own default, 9, would be refused)."""
+    from scipy.signal import filtfilt
+
+    x = np.arange(5.0)[:, None] ** 2
+    q = QFilter(50.0, 2, "filtfilt")
+    b, a = q.coefficients(1e-3)
+    np.testing.assert_array_equal(q.apply(x, 1e-3), filtfilt(b, a, x, axis=0, padlen=4))
+    long = np.sin(np.arange(40.0))[:, None]
+    np.testing.assert_array_equal(q.apply(long, 1e-3), filtfilt(b, a, long, axis=0, padlen=9))
+
+
+def test_model_based_law_validation() -> None:
+    from ilc_cosim.learning import ModelBasedUpdate
+
+    zero, mb = FixedGains(0.0, 0.0), ModelBasedUpdate("norm_optimal")
+    fb = FixedGains(1.0, 1.0)
+    ok = LearningLaw("m", zero, mode="previous", model_based=mb)
+    assert ok.type_name == "norm_optimal" and ok.learns_between_trials
+    par = LearningLaw("m", zero, mode="parallel", feedback=fb, model_based=mb)
+    assert par.model_based is mb
+    for kwargs, match in (
+            ({"mode": "current"}, "mode expected 'previous' or 'parallel'"),
+            ({"mode": "both"}, "mode expected 'previous' or 'parallel'"),
+            ({"gains": FixedGains(0.0, 1.0)}, "no PD learning gains"),
+            ({"gains": FixedGains(1.0, 0.0)}, "no PD learning gains"),
+            ({"gains": SelfLearningGains(0, 0, 0, 0, 0, 1, 0)}, "no PD learning gains"),
+            ({"lead": 1}, "lead and forgetting are not used"),
+            ({"forgetting": 0.1}, "lead and forgetting are not used"),
+            ({"model_based": "gradient"}, "must be a ModelBasedUpdate")):
+        args = {"name": "m", "gains": zero, "mode": "previous", "model_based": mb, **kwargs}
+        with pytest.raises(ConfigError, match=match):
+            LearningLaw(**args)
+    with pytest.raises(ConfigError, match="weights needs 1 or 2 values"):
+        LearningLaw("m", zero, mode="previous",
+                    model_based=ModelBasedUpdate("norm_optimal", weights=(1.0, 2.0, 3.0))
+                    ).check_size(2)

@@ -136,6 +136,36 @@ def test_cli_diverging_law_exits_one_with_a_reason(tmp_path: Path, capsys) -> No
     assert info["ok"] is False
 
 
+def test_low_damping_diverges_as_the_readme_says() -> None:
+    """README: with Kd = 40 on every joint and Kp = 200 (the self-learning law with the
+    same gains at zero error: a_d = 30, b_d = 20), both laws of the literal paper
+    experiment diverge: the error grows in every trial from the first, and the divergence
+    rule (100 x the first trial's max |e|) stops pd at trial 15 and self_learning at trial
+    10 (measured: max |e| 0.917 -> 97.6 rad for pd, 0.595 -> 113 for self_learning; near
+    the threshold the error grows 1.6x resp. 2.2x per trial, so the stopping trial does
+    not hang on rounding)."""
+    from ilc_cosim.learning import FixedGains, SelfLearningGains
+
+    cfg = paper_literal_experiment()
+    low = {"pd": FixedGains(kp=200.0, kd=40.0),
+           "self_learning": SelfLearningGains(a_p=200.0, b_p=200.0, c_p=10.0, a_d=30.0,
+                                              b_d=20.0, c_d=1.0, d_d=10.0)}
+    cfg = dataclasses.replace(cfg, laws=tuple(dataclasses.replace(law, gains=low[law.name])
+                                              for law in cfg.laws))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_experiment(cfg, quiet=True)
+    stopped = {}
+    for lr in result.laws:
+        curve = np.array([m.max_tracked_error for m in lr.metrics])
+        assert lr.verdict.status == "diverged", lr.verdict
+        assert np.all(np.diff(curve) > 0), curve  # worse in every trial
+        assert curve[-1] > 100 * curve[0] >= curve[-2]  # stopped by the 100x rule
+        stopped[lr.law.name] = lr.verdict.iterations
+    assert stopped == {"pd": 15, "self_learning": 10}
+    assert not result.ok
+
+
 def test_cli_bad_config_exits_two(tmp_path: Path, capsys) -> None:
     exp = tmp_path / "bad.toml"
     exp.write_text(builtin_toml_text("paper-literal").replace(
