@@ -56,7 +56,8 @@ PKG = Path("src/ilc_cosim")
 _LAW_TESTS = ["tests/learning/test_laws.py", "tests/learning/test_in_the_loop.py",
               "tests/analysis/test_learning_map.py", "tests/master/test_analytic.py",
               "tests/learning/test_model_based_config.py", "tests/master/test_trial.py"]
-_MASTER_TESTS = ["tests/master/test_trial.py", "tests/master/test_analytic.py",
+_MASTER_TESTS = ["tests/master/test_trial.py", "tests/master/test_experiment.py",
+                 "tests/master/test_analytic.py",
                  "tests/master/test_metrics.py", "tests/learning/test_in_the_loop.py",
                  "tests/master/test_sink.py", "tests/analysis/test_learning_map.py"]
 _ANALYSIS_TESTS = ["tests/analysis/test_learning_map.py", "tests/analysis/test_conditions.py",
@@ -70,7 +71,8 @@ TESTS: dict[str, list[str]] = {
                             "tests/analysis/test_learning_map.py"],
     "learning/model_based.py": ["tests/learning/test_model_based_config.py",
                                 "tests/master/test_model_learning.py"],
-    "master/trial.py": _MASTER_TESTS,
+    # the compiled C loop and FmuPlant's native hooks: last, so killed mutants stop early
+    "master/trial.py": [*_MASTER_TESTS, "tests/master/test_native_loop.py"],
     "master/metrics.py": _MASTER_TESTS,
     "master/experiment.py": _MASTER_TESTS,
     "analysis/learning_map.py": _ANALYSIS_TESTS,

@@ -171,3 +171,40 @@ def test_next_input_is_the_laws_update_or_the_learner() -> None:
 
     runner.learner = Learner()
     np.testing.assert_array_equal(runner.next_input(trial), 7.0)
+
+
+class TwoInputs:
+    """Two decoupled integrators y_i(t_{k+1}) = y_i(t_k) + u_i(t_k)."""
+
+    input_names = ("a", "b")
+    output_names = ("ya", "yb")
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.y = np.zeros(2)
+
+    def read(self, out: np.ndarray) -> None:
+        out[:] = self.y
+
+    def step(self, u: np.ndarray, dt: float) -> None:
+        self.y = self.y + u
+
+    def close(self) -> None:
+        pass
+
+
+def test_limits_per_input_on_two_inputs() -> None:
+    law = LearningLaw("p", FixedGains(kp=1.0, kd=0.0))
+    r = np.column_stack([np.full(4, 5.0), np.full(4, -5.0)])
+    limits = ([-np.inf, -1.0], [2.0, np.inf])  # lists, one finite bound per input
+    runner = TrialRunner(TwoInputs(), law, r, np.zeros_like(r), DT, has_velocity=False,
+                         input_limits=limits)
+    with pytest.warns(InputLimitWarning, match=r"a in \[-inf, 2\], b in \[-1, inf\]"):
+        trial = runner.run(np.zeros((4, 2)), 1)
+    # u = e, clipped: a at +2, b at -1; the integrators move by the clipped input
+    np.testing.assert_array_equal(trial.u, [[2.0, -1.0], [2.0, -1.0], [1.0, -1.0],
+                                            [0.0, -1.0]])
+    np.testing.assert_array_equal(trial.y[:, 0], [0.0, 2.0, 4.0, 5.0])
+    assert runner.saturated_samples() == 4
