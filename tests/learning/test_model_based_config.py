@@ -76,3 +76,56 @@ def test_round_trip_through_the_writer() -> None:
     assert [law.type_name for law in again.laws] == [
         "pd", "self_learning", "pd", "gradient", "norm_optimal", "newton", "norm_optimal"]
     assert again.laws[-1].model_based.model_parameters == {"m_pl": 0.0}
+
+
+def test_update_defaults_and_validation_one_by_one() -> None:
+    """ModelBasedUpdate alone: its defaults, every check, and its plain-data view."""
+    import dataclasses
+
+    no = ModelBasedUpdate("norm_optimal")
+    assert (no.model, no.weights, no.input_weights, no.rate_weights, no.input_penalty,
+            no.step, no.model_parameters, no.identification) == (
+        "reference", (1.0,), (1e-14,), None, None, None, {}, "auto")
+    assert ModelBasedUpdate("newton").input_weights == (1e-20,)
+    assert ModelBasedUpdate("gradient").input_weights == (0.0,)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        no.kind = "gradient"
+    ok = ModelBasedUpdate("norm_optimal", rate_weights=0.0, input_penalty=[0.0, 1.0],
+                          model_parameters={"m_pl": 2})
+    assert ok.rate_weights == (0.0,) and ok.input_penalty == (0.0, 1.0)
+    assert ok.model_parameters == {"m_pl": 2.0} and type(ok.model_parameters["m_pl"]) is float
+    assert ModelBasedUpdate("gradient", step=0.5).step == 0.5
+    for kwargs, match in (
+            ({"kind": "lqr"}, "type: expected one of"),
+            ({"kind": "newton", "model": "reference"}, "needs model = 'last_trial'"),
+            ({"weights": 0.0}, r"weights: expected values > 0"),
+            ({"rate_weights": -1.0}, r"rate_weights: expected values >= 0"),
+            ({"input_penalty": -1.0}, r"input_penalty: expected values >= 0"),
+            ({"kind": "gradient", "input_weights": 1.0}, "input_weights: only used by"),
+            ({"kind": "gradient", "input_penalty": 1.0}, "input_penalty: only used by"),
+            ({"kind": "gradient", "step": 0.0}, r"step: expected a number > 0"),
+            ({"kind": "gradient", "step": True}, r"step: expected a number > 0"),
+            ({"kind": "gradient", "step": float("inf")}, r"step: expected a number > 0"),
+            ({"step": 1.0}, "step: only used by the gradient law"),
+            ({"identification": "guess"}, "identification: expected one of"),
+            ({"model_parameters": {"m": True}}, r"model_parameters\.m: expected a finite"),
+            ({"model_parameters": {"m": float("nan")}}, r"model_parameters\.m: expected"),
+            ({"model_parameters": {"m": "1"}}, r"model_parameters\.m: expected")):
+        args = {"kind": "norm_optimal", **kwargs}
+        with pytest.raises(ConfigError, match=match):
+            ModelBasedUpdate(**args)
+
+
+def test_update_as_dict() -> None:
+    grad = ModelBasedUpdate("gradient", step=0.25, rate_weights=[0.5])
+    assert grad.as_dict() == {"kind": "gradient", "model": "reference", "weights": [1.0],
+                              "rate_weights": [0.5], "step": 0.25}
+    ident = ModelBasedUpdate("norm_optimal", model="identified", input_penalty=1.0,
+                             model_parameters={"m_pl": 1.0}, identification="state")
+    assert ident.as_dict() == {"kind": "norm_optimal", "model": "identified",
+                               "weights": [1.0], "input_weights": [1e-14],
+                               "input_penalty": [1.0], "model_parameters": {"m_pl": 1.0},
+                               "identification": "state"}
+    assert hash(ident) == hash(ModelBasedUpdate(
+        "norm_optimal", model="identified", input_penalty=1.0,
+        model_parameters={"m_pl": 1.0}, identification="state"))
