@@ -61,6 +61,7 @@ _MASTER_TESTS = ["tests/master/test_trial.py", "tests/master/test_experiment.py"
                  "tests/master/test_metrics.py", "tests/learning/test_in_the_loop.py",
                  "tests/master/test_sink.py", "tests/analysis/test_learning_map.py"]
 _ANALYSIS_TESTS = ["tests/analysis/test_learning_map.py", "tests/analysis/test_conditions.py",
+                   "tests/analysis/test_conditions_parts.py",
                    "tests/analysis/test_growth_prediction.py",
                    "tests/analysis/test_paper_figures.py"]
 TESTS: dict[str, list[str]] = {
