@@ -67,9 +67,9 @@ def test_learning_map_equals_the_masters_update(law: LearningLaw) -> None:
     n = 40
     expected = _master_map(law, a, b, c, n)
     got = _analysis_map(law, a, b, c, n).dense()
-    # both are exact linear maps of the same arithmetic; measured max difference ~1e-13
-    # relative to max|T| (rounding of two different evaluation orders); 1e-11 leaves 100x
-    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-11 * np.abs(expected).max())
+    # both are exact linear maps of the same arithmetic; measured max difference 1.3e-13
+    # relative to max|T| over the laws (rounding of two evaluation orders); 1.3e-12 is 10x
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1.3e-12 * np.abs(expected).max())
 
 
 @pytest.mark.parametrize("law", LAWS, ids=[law.name for law in LAWS])
@@ -80,8 +80,8 @@ def test_adjoint_is_the_transpose(law: LearningLaw) -> None:
     size = tmap.n_samples * tmap.nu
     eye = np.eye(size).reshape(tmap.n_samples, tmap.nu, size)
     adj = tmap.apply_adjoint(eye).reshape(size, size)
-    # transposition is exact algebra; rounding ~1e-15 relative to max|T|
-    np.testing.assert_allclose(adj, dense.T, rtol=0, atol=1e-12 * np.abs(dense).max())
+    # transposition is exact algebra; rounding, measured 8.6e-15 relative to max|T|
+    np.testing.assert_allclose(adj, dense.T, rtol=0, atol=9e-14 * np.abs(dense).max())
 
 
 def test_forgetting_and_lead_by_hand_on_a_delay_plant() -> None:
@@ -121,11 +121,12 @@ def test_q_filter_operator_against_scipy(method: str, m: int, cutoff: float, ord
         gains = np.abs(freqz(b, a, worN=w)[1]) ** 2
         c_mat = dct(eye, type=2, axis=0, norm="ortho")
         dense = idct(gains[:, None] * c_mat, type=2, axis=0, norm="ortho")
-    # the issue asks 1e-10 against dense filtfilt; measured 1e-14
-    np.testing.assert_allclose(op.dense(), dense, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(op.apply_adjoint(eye), dense.T, rtol=0, atol=1e-10)
+    # rounding of two evaluation orders, measured over the cases: 3.7e-14 (dense),
+    # 5.4e-14 (adjoint), 1.2e-13 (apply, on unit-variance input); bounds ~10x
+    np.testing.assert_allclose(op.dense(), dense, rtol=0, atol=4e-13)
+    np.testing.assert_allclose(op.apply_adjoint(eye), dense.T, rtol=0, atol=5e-13)
     x = np.random.default_rng(3).standard_normal((m, 2))
-    np.testing.assert_allclose(op.apply(x), q.apply(x, 1e-3), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(op.apply(x), q.apply(x, 1e-3), rtol=0, atol=1.2e-12)
 
 
 def test_dct_filter_is_a_contraction_and_filtfilt_is_not() -> None:
