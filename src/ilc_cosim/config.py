@@ -523,10 +523,10 @@ def _parameter_values(table: Any, where: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in table.items():
         if isinstance(v, list):
-            if len(v) > 1_000_000 or not all(
+            if not v or len(v) > 1_000_000 or not all(
                     isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-                raise ConfigError(f"{where}.{k}: expected a number or a list of numbers, "
-                                  f"got {v!r}")
+                raise ConfigError(f"{where}.{k}: expected a number or a non-empty list of "
+                                  f"numbers, got {v!r}")
             out[k] = tuple(float(x) for x in v)
         elif isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ConfigError(f"{where}.{k}: expected a number or a list of numbers, got {v!r}")

@@ -34,6 +34,13 @@ def _value(v: object) -> str:
     raise TypeError(f"experiment_toml: cannot write {type(v).__name__} {v!r}")
 
 
+def _number_or_array(v: object) -> str:
+    """A parameter or start value: a number, or an FMI 3 array as a list of numbers."""
+    if isinstance(v, (list, tuple)):
+        return _value([float(x) for x in v])
+    return _value(float(v))
+
+
 def _key(name: str) -> str:
     """A TOML key: bare when it can be (``q1``), quoted otherwise (``"arm.q1"``)."""
     bare = name.replace("_", "a").replace("-", "a")
@@ -65,7 +72,7 @@ def _plant(p: PlantConfig) -> list[str]:
     for name in ("parameters", "start"):
         table: Mapping[str, float] = getattr(p, name)
         if table:
-            out += ["", f"[plant.{name}]"] + [f"{_key(k)} = {_value(float(v))}"
+            out += ["", f"[plant.{name}]"] + [f"{_key(k)} = {_number_or_array(v)}"
                                               for k, v in table.items()]
     return out
 

@@ -155,3 +155,25 @@ def test_loader_accepts_valid_laws_and_rejects_everything_else_with_config_error
     for value in law.gains.kp + law.gains.kd:
         assert math.isfinite(value) and value >= 0
     assert law.mode in ("current", "previous", "both")
+
+
+def test_array_parameters_survive_the_toml_writer_and_an_empty_array_is_refused() -> None:
+    """An FMI 3 array parameter (``name = [numbers]``) is written back as a list (the
+    writer once called float() on it: a TypeError that hypothesis found); an empty list
+    names the parameter."""
+    import tomllib
+
+    from ilc_cosim.config import builtin_toml_text, parse_experiment
+    from ilc_cosim.config_writer import experiment_toml
+
+    data = tomllib.loads(builtin_toml_text("paper-literal"))
+    data["plant"]["parameters"] = {"m_pl": 0.5, "offsets": [1.0, -2, 3.5]}
+    data["plant"]["start"] = {"v0": [0.25, 0.5]}
+    cfg = parse_experiment(data, "arrays.toml")
+    again = parse_experiment(tomllib.loads(experiment_toml(cfg)), "arrays.toml")
+    assert again == cfg
+    assert again.plant.parameters["offsets"] == (1.0, -2.0, 3.5)
+    data["plant"]["parameters"] = {"m_pl": []}
+    with pytest.raises(ConfigError, match=r"plant\.parameters\.m_pl: expected a number or "
+                                          r"a non-empty list"):
+        parse_experiment(data, "arrays.toml")

@@ -216,17 +216,11 @@ def test_ctrl_c_in_process_saves_and_exits_130(misbehave_fmu, tmp_path) -> None:
     proc = _cli(toml, tmp_path / "run")
     try:
         _wait_for_trials(tmp_path / "run", 1, 60)
-        # a SIGINT that lands in a weakref or GC callback is swallowed by Python
-        # ("Exception ignored in ..."): press Ctrl-C again, as a user would
-        for _ in range(5):
-            proc.send_signal(signal.SIGINT)
-            try:
-                _, err = proc.communicate(timeout=5)
-                break
-            except subprocess.TimeoutExpired:
-                continue
-        else:
-            _, err = proc.communicate(timeout=30)
+        # one press is enough, even when its KeyboardInterrupt lands in a callback that
+        # swallows it (master.interrupt); the CI run that pressed once before the guard
+        # went on for 11,933 trials
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
     finally:
         proc.kill()
     assert proc.returncode == 130, err[-2000:]

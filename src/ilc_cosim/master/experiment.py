@@ -23,6 +23,7 @@ from ilc_cosim.exceptions import (
     RunInterrupted,
 )
 from ilc_cosim.learning.law import LearningLaw
+from ilc_cosim.master.interrupt import InterruptGuard
 from ilc_cosim.master.metrics import TrialMetrics, trial_metrics
 from ilc_cosim.master.plant_setup import PlantHandle, open_plant
 from ilc_cosim.master.sink import (
@@ -181,6 +182,7 @@ class Experiment:
         self.sink: TrialSink | None = _Fanout(sinks) if len(sinks) > 1 else (
             sinks[0] if sinks else None)
         self.resume = dict(resume or {})
+        self._guard = InterruptGuard()  # a Ctrl-C swallowed by a callback stops the run too
         unknown = sorted(set(self.resume) - {law.name for law in config.laws})
         if unknown:
             raise ConfigError(f"resume: no law named {unknown[0]!r} in the experiment")
@@ -197,7 +199,7 @@ class Experiment:
         self._done: list[LawResult] = []
         self._plant_info: dict = {}
         interrupted = False
-        with warnings.catch_warnings(record=True) as record:
+        with warnings.catch_warnings(record=True) as record, self._guard:
             warnings.simplefilter("always")
             self._record, self._forwarded = record, 0
             try:
@@ -291,6 +293,7 @@ class Experiment:
         bar = _progress(cfg.iterations, law.name, self.quiet, initial=len(metrics))
         try:
             for k in range(len(metrics) + 1, cfg.iterations + 1):
+                self._guard.check()  # the trials before k are complete and saved
                 trial = runner.run(u_ff, k)
                 m = trial_metrics(trial, t, r, cfg.plant, dt)
                 m = dataclasses.replace(m, saturated=runner.saturated_samples())
