@@ -10,7 +10,9 @@
   state at the start: a new untracked or ignored file or folder, or an ignored file that
   was rewritten, fails the run and is named. Python's and pytest's own caches
   (``__pycache__``, ``.pytest_cache``) are not counted, nor are edits of tracked files
-  (someone may be editing while the suite runs).
+  (someone may be editing while the suite runs), nor the folder the caller named in
+  ``ILC_COSIM_CACHE`` (``.ci/run`` keeps the compile cache in ``.ci-cache/``: a write
+  asked for).
 """
 
 from __future__ import annotations
@@ -35,10 +37,17 @@ _NOT_COUNTED = ("__pycache__", ".pytest_cache")
 set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "ilc-cosim-hypothesis")
 
 
+def _asked_for() -> list[Path]:
+    """Folders the caller pointed the project's caches at (writes there are asked for)."""
+    return [Path(os.environ[v]).resolve() for v in ("ILC_COSIM_CACHE",)
+            if os.environ.get(v)]
+
+
 def checkout_state(root: Path = REPO) -> dict[str, int] | None:
     """Untracked and ignored entries of ``git status --porcelain --ignored`` in ``root``
-    -> mtime (ns) of the path (0 for a folder), without Python's and pytest's caches;
-    None when git is unavailable or ``root`` is not a work tree."""
+    -> mtime (ns) of the path (0 for a folder), without Python's and pytest's caches and
+    the folder named by ``ILC_COSIM_CACHE``; None when git is unavailable or ``root`` is
+    not a work tree."""
     try:
         out = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=root,
                              capture_output=True, text=True, timeout=60)
@@ -54,6 +63,8 @@ def checkout_state(root: Path = REPO) -> dict[str, int] | None:
         if any(part in _NOT_COUNTED for part in Path(path).parts):
             continue
         full = root / path
+        if any(full.resolve() == d or d in full.resolve().parents for d in _asked_for()):
+            continue
         state[line] = full.stat().st_mtime_ns if full.is_file() else 0
     return state
 
