@@ -142,3 +142,45 @@ def test_dct_filter_is_a_contraction_and_filtfilt_is_not() -> None:
         assert np.linalg.norm(ff_q, 2) > 1.5  # measured 3.1 (10 Hz) and 7.2 (2 Hz)
     ones = np.ones((m, 1))
     np.testing.assert_allclose(QFilter(2.0, 2, "dct").apply(ones, 1e-3), ones, atol=1e-12)
+
+
+@pytest.mark.parametrize("law", LAWS, ids=[law.name for law in LAWS])
+def test_the_numpy_sweeps_equal_the_compiled_ones(law: LearningLaw, monkeypatch) -> None:
+    """Without a C compiler the map falls back to numpy sweeps: the same map and adjoint
+    (mutation testing found the fallback untested, since the compiled path always ran)."""
+    import ilc_cosim.analysis.learning_map as lm
+
+    a, b, c = double_integrator(2.0, DT)
+    assert lm._kernels() is not None  # the compiled sweeps exist here, so both are run
+    compiled = _analysis_map(law, a, b, c, 30)
+    dense_c = compiled.dense()
+    size = compiled.n_samples * compiled.nu
+    eye = np.eye(size).reshape(compiled.n_samples, compiled.nu, size)
+    adj_c = compiled.apply_adjoint(eye).reshape(size, size)
+    monkeypatch.setattr(lm, "_kernels", lambda: None)
+    plain = _analysis_map(law, a, b, c, 30)
+    # the same arithmetic in another order (C loops vs numpy matmul): measured up to
+    # 5.4e-16 relative to max|T| over the laws; 5.4e-15 is 10x
+    tol = 5.4e-15 * np.abs(dense_c).max()
+    np.testing.assert_allclose(plain.dense(), dense_c, rtol=0, atol=tol)
+    np.testing.assert_allclose(plain.apply_adjoint(eye).reshape(size, size), adj_c,
+                               rtol=0, atol=tol)
+
+
+@pytest.mark.parametrize("law", [law for law in LAWS if law.q_filter is None
+                                 and law.lead <= 1], ids=lambda law: law.name)
+def test_diagonal_blocks_are_those_of_the_dense_map(law: LearningLaw) -> None:
+    a, b, c = double_integrator(2.0, DT)
+    tmap = _analysis_map(law, a, b, c, 25)
+    assert tmap.block_triangular()
+    nu, n1 = tmap.nu, tmap.n_samples
+    dense = tmap.dense().reshape(n1, nu, n1, nu)
+    blocks = tmap.diagonal_blocks()
+    assert blocks.shape == (n1, nu, nu)
+    expected = np.stack([dense[k, :, k, :] for k in range(n1)])
+    # the dense map's blocks come out of the sweeps, the closed form from the same
+    # factors in the same order: measured exactly equal for every law here
+    np.testing.assert_array_equal(blocks, expected)
+    # T is block lower triangular: nothing above the diagonal
+    for k in range(n1):
+        assert not np.any(dense[k, :, k + 1:, :]), k
