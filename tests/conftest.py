@@ -20,58 +20,20 @@ from __future__ import annotations
 import dataclasses
 import os
 import shutil
-import subprocess
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from checkout_guard import checkout_state, checkout_writes
 from fmu_testing import binary_member, compile_fmu_library, zip_fmu
 from hypothesis.configuration import set_hypothesis_home_dir
 
 THIRDPARTY = Path(__file__).parent / "data" / "thirdparty"
 REPO = Path(__file__).resolve().parents[1]
-_NOT_COUNTED = ("__pycache__", ".pytest_cache")
 
 # Hypothesis' example database and caches (default: .hypothesis/ in the working folder)
 set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "ilc-cosim-hypothesis")
-
-
-def _asked_for() -> list[Path]:
-    """Folders the caller pointed the project's caches at (writes there are asked for)."""
-    return [Path(os.environ[v]).resolve() for v in ("ILC_COSIM_CACHE",)
-            if os.environ.get(v)]
-
-
-def checkout_state(root: Path = REPO) -> dict[str, int] | None:
-    """Untracked and ignored entries of ``git status --porcelain --ignored`` in ``root``
-    -> mtime (ns) of the path (0 for a folder), without Python's and pytest's caches and
-    the folder named by ``ILC_COSIM_CACHE``; None when git is unavailable or ``root`` is
-    not a work tree."""
-    try:
-        out = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=root,
-                             capture_output=True, text=True, timeout=60)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if out.returncode != 0:
-        return None
-    state = {}
-    for line in out.stdout.splitlines():
-        if not line.startswith(("??", "!!")):  # tracked files: a developer may be editing
-            continue
-        path = line[3:].strip().strip('"')
-        if any(part in _NOT_COUNTED for part in Path(path).parts):
-            continue
-        full = root / path
-        if any(full.resolve() == d or d in full.resolve().parents for d in _asked_for()):
-            continue
-        state[line] = full.stat().st_mtime_ns if full.is_file() else 0
-    return state
-
-
-def checkout_writes(before: dict[str, int], after: dict[str, int]) -> list[str]:
-    """Entries of ``after`` that are new, or ignored files rewritten since ``before``."""
-    return sorted(k for k, v in after.items() if k not in before or before[k] != v)
 
 
 def pytest_configure(config: pytest.Config) -> None:

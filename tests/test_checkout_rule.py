@@ -7,7 +7,7 @@ from __future__ import annotations
 import subprocess
 
 import pytest
-from conftest import checkout_state, checkout_writes
+from checkout_guard import checkout_state, checkout_writes
 
 
 @pytest.fixture
