@@ -18,6 +18,7 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from ilc_cosim.atomic import owned_temp_prefix
 from ilc_cosim.exceptions import BuildError, ConfigError
 from ilc_cosim.export import codegen
 from ilc_cosim.export.build import compile_shared_library, platform_dir, zip_directory
@@ -156,7 +157,10 @@ def export_fmu(
     """
     out = Path(out_path)
     src = _generate(model, fmi_version, n_substeps, declare_dependencies)
-    with tempfile.TemporaryDirectory(prefix="ilc_fmu_") as tmp:
+    # a folder owned by this pid, under a prefix of its own: under "ilc_fmu_" (the prefix
+    # of extracted FMUs) a random suffix such as "0_p5_ube" read as the folder of a dead
+    # pid 0, and another process loading an FMU deleted the build in progress
+    with tempfile.TemporaryDirectory(prefix=owned_temp_prefix("ilc_export_")) as tmp:
         root = Path(tmp) / "fmu"
         for rel, text in src.files.items():
             path = root / rel
