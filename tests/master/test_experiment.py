@@ -194,3 +194,22 @@ def test_combined_limits_take_the_tighter_bound() -> None:
     lo, hi = combined_limits(([-1.0], [np.inf]), None, 2)
     np.testing.assert_array_equal(lo, [-1.0, -1.0])
     np.testing.assert_array_equal(hi, [np.inf, np.inf])
+
+
+def test_a_resumed_law_whose_stored_trials_met_the_tolerance_runs_no_more() -> None:
+    """Interrupted after the trial that met the tolerance (before the law was ended): the
+    resume judges the stored trials first and ends the law there, instead of running on
+    (a mutant that skipped that judgement survived every resume test)."""
+    from ilc_cosim.master.sink import LawProgress
+
+    full = run_experiment(config(0.5, iterations=12), quiet=True,
+                          plant=ScalarDelayPlant(1.0)).laws[0].metrics
+    curve = [m.max_tracked_error for m in full]
+    tol = 0.5 * (curve[4] + curve[5])  # met first by trial 6 (the error halves per trial)
+    assert curve[4] > tol > curve[5]
+    stored = LawProgress(metrics=tuple(full[:6]), next_input=np.zeros((101, 1)))
+    res = run_experiment(config(0.5, iterations=12, tolerance=tol), quiet=True,
+                         plant=ScalarDelayPlant(1.0), resume={"p": stored})
+    (law,) = res.laws
+    assert law.verdict.status == "converged" and len(law.metrics) == 6
+    assert law.metrics == tuple(full[:6])
