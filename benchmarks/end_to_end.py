@@ -11,7 +11,7 @@ Phases (each measured in a fresh interpreter, best of ``--repeat``):
 * ``imports``: importing what ``ilc-cosim run`` needs (config, master, run store);
 * ``build/cache``: ``ensure_fmu`` with the FMU current (no rebuild);
 * ``setup``: opening the plant and loading each law's compiled trial loop (cached .so);
-* ``trials``: the 60 trials (2 laws x 30 iterations), metrics and learning updates;
+* ``trials``: every trial of the experiment (paper: 3 laws x 30), metrics and updates;
 * ``writing``: the run store: the time inside its per-trial writes plus closing it
   (tables, run.json) — for a tree before the streamed store, ``save_run``;
 * ``report``: the HTML + PDF report; ``analysis``: the convergence analysis.
@@ -53,7 +53,7 @@ t0 = time.perf_counter(); ensure_fmu(cfg.plant.model); T["build/cache"] = time.p
 t0 = time.perf_counter()
 from ilc_cosim.reference import time_grid
 t = time_grid(cfg.trial.duration, cfg.trial.step); r, rd = cfg.reference.evaluate(t)
-with open_plant(cfg.plant) as h:
+with open_plant(cfg.plant, r0=r[0, :3], rd0=rd[0, :3]) as h:
     for law in cfg.laws:
         TrialRunner(h.plant, law, r[:, :3], rd[:, :3], cfg.trial.step, has_velocity=True)
 T["setup"] = time.perf_counter() - t0
@@ -61,14 +61,14 @@ out = sys.argv[1]
 if hasattr(rs, "RunStore"):
     t0 = time.perf_counter()
     store = rs.RunStore(out, overwrite=True)
-    run_experiment(cfg, quiet=True, sink=store)
+    n_trials = sum(len(lr.metrics) for lr in run_experiment(cfg, quiet=True, sink=store).laws)
     t1 = time.perf_counter()
     store.close()
     t2 = time.perf_counter()
     T["trials"] = (t1 - t0) - store.write_seconds
     T["writing"] = store.write_seconds + (t2 - t1)
-    T["trials: per trial"] = T["trials"] / 60
-    T["writing: per trial (run.h5 append + commit)"] = store.write_seconds / 60
+    T["trials: per trial"] = T["trials"] / n_trials
+    T["writing: per trial (run.h5 append + commit)"] = store.write_seconds / n_trials
     T["writing: share of a trial"] = store.write_seconds / T["trials"]
 else:
     t0 = time.perf_counter(); result = run_experiment(cfg, quiet=True)

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import small_paper_toml
+from reliability_helpers import small_paper_toml
 
 from ilc_cosim.cli import main
 

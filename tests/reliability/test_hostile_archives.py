@@ -9,8 +9,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest import misbehave_experiment
 from fmu_testing import zip_fmu
+from reliability_helpers import misbehave_experiment
 from tomli_w_fallback import dumps
 
 from ilc_cosim.cli import main

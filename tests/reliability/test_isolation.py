@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import misbehave_experiment
+from reliability_helpers import misbehave_experiment
 from tomli_w_fallback import dumps
 
 from ilc_cosim.config import parse_experiment

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import misbehave_experiment
+from reliability_helpers import misbehave_experiment
 
 from ilc_cosim.config import parse_experiment
 from ilc_cosim.exceptions import FmuError

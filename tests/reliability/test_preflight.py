@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import small_paper_toml
+from reliability_helpers import small_paper_toml
 
 from ilc_cosim.cli import main
 from ilc_cosim.config import parse_experiment, read_toml

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import misbehave_experiment
+from reliability_helpers import misbehave_experiment
 from test_isolation import _children, _wait_for, _wait_gone
 from tomli_w_fallback import dumps
 

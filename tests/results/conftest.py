@@ -13,29 +13,11 @@ from pathlib import Path
 
 import pytest
 from linear_plants import ScalarDelayPlant
+from results_helpers import scale_metrics, tiny_config
 
-from ilc_cosim.config import ExperimentConfig, PlantConfig, StopConfig, TrialConfig
-from ilc_cosim.learning import FixedGains, LearningLaw
 from ilc_cosim.master.experiment import ExperimentResult, run_experiment
-from ilc_cosim.reference import Reference
 from ilc_cosim.results.pytest_plugin import ilc_regression  # noqa: F401  (the plugin's fixture)
 from ilc_cosim.results.run_store import RunData, load_run, save_run
-
-
-def tiny_config() -> ExperimentConfig:
-    return ExperimentConfig(
-        name="tiny",
-        plant=PlantConfig(model="robot3r", inputs=("u",), outputs=("y",), velocities=(),
-                          monitor=()),
-        trial=TrialConfig(duration=1.0, step=0.01),
-        reference=Reference(expressions={"y": "sin(2*pi*t)"}),
-        laws=(
-            LearningLaw("p", FixedGains(kp=0.5, kd=0.0), mode="previous", lead=1),
-            LearningLaw("fast", FixedGains(kp=0.9, kd=0.0), mode="previous", lead=1),
-        ),
-        iterations=6,
-        stop=StopConfig(divergence_factor=1e12),
-    )
 
 
 @pytest.fixture(scope="session")
@@ -51,24 +33,6 @@ def tiny_run_dir(tiny_result: ExperimentResult, tmp_path_factory: pytest.TempPat
 @pytest.fixture
 def tiny_run(tiny_run_dir: Path) -> RunData:
     return load_run(tiny_run_dir)
-
-
-def scale_metrics(
-    metrics: list[dict], factor: float, *, law: str | None = None, signal: str | None = None,
-    iteration: int | None = None, column: str | None = None,
-) -> list[dict]:
-    """Copies of ``metrics`` with the selected values multiplied by ``factor``."""
-    out = []
-    for row in metrics:
-        row = dict(row)
-        hit = all(sel is None or row[key] == sel
-                  for key, sel in (("law", law), ("signal", signal), ("iteration", iteration)))
-        if hit:
-            for col in ("max_abs_error", "rms_error"):
-                if column is None or col == column:
-                    row[col] *= factor
-        out.append(row)
-    return out
 
 
 @pytest.fixture

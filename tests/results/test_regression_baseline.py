@@ -9,7 +9,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from conftest import scale_metrics
+from results_helpers import scale_metrics
 
 from ilc_cosim.exceptions import RegressionError
 from ilc_cosim.results.regression import (

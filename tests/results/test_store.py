@@ -8,8 +8,8 @@ import json
 
 import numpy as np
 import pytest
-from conftest import tiny_config
 from linear_plants import ScalarDelayPlant
+from results_helpers import tiny_config
 
 from ilc_cosim.config import OutputConfig, builtin_toml_text, load_experiment
 from ilc_cosim.exceptions import ConfigError
