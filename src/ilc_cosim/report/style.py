@@ -123,6 +123,9 @@ def figure_bytes(fig: Figure, fmt: str, dpi: int = 150) -> bytes:
         buf = io.BytesIO()
         with matplotlib.rc_context(RC):
             fig.savefig(buf, format=fmt, dpi=dpi, metadata=_metadata(fmt))
+        # the layout is solved by the first rendering; the other formats reuse it
+        if fig.get_layout_engine() is not None:
+            fig.set_layout_engine("none")
         cache[fmt, dpi] = buf.getvalue()
     return cache[fmt, dpi]
 
@@ -150,13 +153,20 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 150) -> Path:
 def equation_bytes(tex: str, fmt: str, size: float = 11.0) -> bytes:
     """The mathtext ``tex`` rendered as ``fmt`` (``svg`` or ``pdf``) at ``size`` pt,
     tightly cropped."""
+    import re
+
     import matplotlib
     from matplotlib import mathtext
     from matplotlib.font_manager import FontProperties
 
     buf = io.BytesIO()
+    # no date in the SVG: the same equation, the same bytes (the report of the same run
+    # is the same file)
     with matplotlib.rc_context({"mathtext.fontset": "stix", "svg.fonttype": "path",
                                 "pdf.fonttype": 42}):
         mathtext.math_to_image(tex, buf, prop=FontProperties(family="STIXGeneral", size=size),
                                dpi=72, format=fmt)
-    return buf.getvalue()
+    data = buf.getvalue()
+    if fmt == "svg":
+        data = re.sub(rb"\s*<dc:date>[^<]*</dc:date>", b"", data)
+    return data
