@@ -164,26 +164,6 @@ def test_the_bandwidth_figure_plots_the_study_rows(figures, short_run_dir) -> No
     assert list(final.get_ydata()) == [r["final_error"] for r in dct]
 
 
-def test_the_layout_is_solved_once_for_every_format(figures) -> None:
-    """The PNG (HTML, files) and the PDF of a figure share one layout: the constrained
-    layout ran once (it was most of the report's time when each format solved it again),
-    and the second format finds the axes where the first left them."""
-    from ilc_cosim.report.style import figure_bytes
-
-    fig = figures["error_curves"].figure
-    fig.__dict__.pop("_ilc_cosim_bytes", None)  # the fixture's figures may be rendered
-    fig.set_layout_engine("constrained")
-    engine = fig.get_layout_engine()
-    calls = []
-    real = engine.execute
-    engine.execute = lambda f: (calls.append(1), real(f))[1]
-    figure_bytes(fig, "png")
-    after_png = [ax.get_position().bounds for ax in fig.axes]
-    figure_bytes(fig, "pdf")
-    assert len(calls) == 1
-    assert [ax.get_position().bounds for ax in fig.axes] == after_png
-
-
 def test_an_equation_renders_to_the_same_bytes_every_time() -> None:
     """The report of the same run is the same file: an equation's SVG carried the time
     of rendering (dc:date); two renderings are now identical."""

@@ -123,9 +123,6 @@ def figure_bytes(fig: Figure, fmt: str, dpi: int = 150) -> bytes:
         buf = io.BytesIO()
         with matplotlib.rc_context(RC):
             fig.savefig(buf, format=fmt, dpi=dpi, metadata=_metadata(fmt))
-        # the layout is solved by the first rendering; the other formats reuse it
-        if fig.get_layout_engine() is not None:
-            fig.set_layout_engine("none")
         cache[fmt, dpi] = buf.getvalue()
     return cache[fmt, dpi]
 
