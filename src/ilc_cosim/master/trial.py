@@ -16,7 +16,7 @@ import numpy as np
 
 from ilc_cosim.exceptions import BuildError, DivergenceError, FmuError, IlcWarning
 from ilc_cosim.learning.law import LearningLaw
-from ilc_cosim.master.compiled import RowEvaluator
+from ilc_cosim.master.compiled import ColumnMap, RowEvaluator
 from ilc_cosim.plants.protocol import Plant
 
 __all__ = ["TrialResult", "TrialRunner", "InputLimitWarning"]
@@ -152,6 +152,7 @@ class TrialRunner:
         self._law_step = None
         self._rows: tuple[list, ...] | None = None
         self._increment = None
+        self._compiled = compiled
         #: between-trial learner of a model-based law (set by the experiment), or None
         self.learner = None
         if self._remote is not None:
@@ -303,7 +304,8 @@ class TrialRunner:
         if self.learner is not None:
             return self.learner.next_input(trial)
         if self._increment is None and self.law.learns_between_trials:
-            self._increment = self.law.increment_function(self.n, self.r.shape[0])
+            self._increment = ColumnMap(self.law.increment_function(self.n, self.r.shape[0]),
+                                        compiled=self._compiled)
         return self.law.update(
             trial.u, trial.e, trial.de, self.dt, self._increment, u_ff=trial.u_ff
         )
