@@ -31,6 +31,7 @@ def checkout_state(root: Path = REPO) -> dict[str, int] | None:
         return None
     if out.returncode != 0:
         return None
+    asked = _asked_for()
     state = {}
     for line in out.stdout.splitlines():
         if not line.startswith(("??", "!!")):  # tracked files: a developer may be editing
@@ -39,7 +40,8 @@ def checkout_state(root: Path = REPO) -> dict[str, int] | None:
         if any(part in _NOT_COUNTED for part in Path(path).parts):
             continue
         full = root / path
-        if any(full.resolve() == d or d in full.resolve().parents for d in _asked_for()):
+        resolved = full.resolve()
+        if any(resolved == d or d in resolved.parents for d in asked):
             continue
         state[line] = full.stat().st_mtime_ns if full.is_file() else 0
     return state

@@ -89,6 +89,21 @@ def compile_function(fun: ca.Function, directory: Path | None = None) -> Path:
     return compile_c(name, {f"{name}.c": generate_c(fun)}, f"{name}.c", directory=directory)
 
 
+def _bind_generated(lib_path: Path, name: str) -> tuple:
+    """Load CasADi-generated code for function ``name``: ``(lib, fn, arg, res, iw, w)``,
+    the entry point and its argument, result and work arrays, sized by ``<name>_work``."""
+    lib = ctypes.CDLL(str(lib_path))
+    sizes = [ctypes.c_long() for _ in range(4)]
+    getattr(lib, f"{name}_work")(*(ctypes.byref(v) for v in sizes))
+    arg = (ctypes.c_void_p * max(sizes[0].value, 1))()
+    res = (ctypes.c_void_p * max(sizes[1].value, 1))()
+    iw = (ctypes.c_long * max(sizes[2].value, 1))()
+    w = (ctypes.c_double * max(sizes[3].value, 1))()
+    fn = getattr(lib, name)
+    fn.restype = ctypes.c_int
+    return lib, fn, arg, res, iw, w
+
+
 class RowEvaluator:
     """Evaluate a CasADi Function on row ``k`` of preallocated 2-D arrays, in place.
 
@@ -146,20 +161,8 @@ class RowEvaluator:
                 )
 
     def _bind_native(self, lib_path: Path) -> None:
-        lib = ctypes.CDLL(str(lib_path))
-        name = self.fun.name()
-        sz_arg, sz_res = ctypes.c_long(), ctypes.c_long()
-        sz_iw, sz_w = ctypes.c_long(), ctypes.c_long()
-        getattr(lib, f"{name}_work")(
-            ctypes.byref(sz_arg), ctypes.byref(sz_res), ctypes.byref(sz_iw), ctypes.byref(sz_w)
-        )
-        self._arg = (ctypes.c_void_p * max(sz_arg.value, 1))()
-        self._res = (ctypes.c_void_p * max(sz_res.value, 1))()
-        self._iw = (ctypes.c_long * max(sz_iw.value, 1))()
-        self._w = (ctypes.c_double * max(sz_w.value, 1))()
-        self._fn = getattr(lib, name)
-        self._fn.restype = ctypes.c_int
-        self._lib = lib
+        self._lib, self._fn, self._arg, self._res, self._iw, self._w = _bind_generated(
+            lib_path, self.fun.name())
         self._in_base = [(a.ctypes.data, a.strides[0] if a.ndim == 2 else 0)
                          for a in self._inputs]
         self._out_base = [(a.ctypes.data, a.strides[0] if a.ndim == 2 else 0)
@@ -211,26 +214,17 @@ class ColumnMap:
             fun.sparsity_out(j).is_dense() for j in range(fun.n_out()))
         if compiled and dense:
             try:
-                lib = ctypes.CDLL(str(compile_function(fun)))
+                lib_path = compile_function(fun)
             except BuildError:
                 return
-            name = fun.name()
-            sizes = [ctypes.c_long() for _ in range(4)]
-            getattr(lib, f"{name}_work")(*(ctypes.byref(v) for v in sizes))
-            self._arg = (ctypes.c_void_p * max(sizes[0].value, 1))()
-            self._res = (ctypes.c_void_p * max(sizes[1].value, 1))()
-            self._iw = (ctypes.c_long * max(sizes[2].value, 1))()
-            self._w = (ctypes.c_double * max(sizes[3].value, 1))()
-            self._fn = getattr(lib, name)
-            self._fn.restype = ctypes.c_int
-            self._lib = lib
+            self._lib, self._fn, self._arg, self._res, self._iw, self._w = _bind_generated(
+                lib_path, fun.name())
             self.compiled = True
 
     def __call__(self, *args: np.ndarray):
         """``fun(*args)``: one ndarray, or a tuple of them for several outputs."""
         if not self.compiled:
-            out = self.fun(*args)
-            return out
+            return self.fun(*args)
         fun = self.fun
         if len(args) != fun.n_in():
             raise ValueError(f"{fun.name()}: expected {fun.n_in()} inputs, got {len(args)}")

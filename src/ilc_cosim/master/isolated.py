@@ -38,6 +38,7 @@ import numpy as np
 
 from ilc_cosim.atomic import owned_temp_prefix, remove_stale_dirs
 from ilc_cosim.exceptions import ConfigError, FmuError, FmuFailure
+from ilc_cosim.plants.closing import ClosesOnExit
 
 __all__ = ["IsolatedFmuPlant", "RemoteTrials"]
 
@@ -109,7 +110,7 @@ class RemoteTrials:
         return failure
 
 
-class IsolatedFmuPlant:
+class IsolatedFmuPlant(ClosesOnExit):
     """A :class:`~ilc_cosim.plants.FmuPlant` in a worker process.
 
     Parameters
@@ -335,17 +336,6 @@ class IsolatedFmuPlant:
         self._closed = True
         self._stop()
 
-    def __enter__(self) -> IsolatedFmuPlant:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:  # pragma: no cover - safety net
-        try:
-            self.close()
-        except Exception:
-            pass
 
 
 # -- the worker ------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ import numpy as np
 
 from ilc_cosim.exceptions import ConfigError, FmuError
 from ilc_cosim.plants.archive import ArchiveLimits, safe_extract
+from ilc_cosim.plants.closing import ClosesOnExit
 from ilc_cosim.plants.fmu_extras import FmuExtras
 from ilc_cosim.plants.fmu_handles import (
     FmuState,
@@ -61,7 +62,7 @@ def _check_range(path: Path, kind: str, var: Any, value: float) -> None:
                           f"(declared in modelDescription.xml), got {fval:g}")
 
 
-class FmuPlant(FmuExtras):
+class FmuPlant(FmuExtras, ClosesOnExit):
     """A plant stepped through an FMI 2.0 or 3.0 FMU: co-simulation (one ``doStep`` per
     communication step) or model exchange (integrated by the master, see
     :mod:`ilc_cosim.plants.model_exchange`).
@@ -478,14 +479,3 @@ class FmuPlant(FmuExtras):
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
             self._unzip_dir = None
 
-    def __enter__(self) -> FmuPlant:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:  # pragma: no cover - safety net
-        try:
-            self.close()
-        except Exception:
-            pass

@@ -32,6 +32,7 @@ import numpy as np
 
 from ilc_cosim.exceptions import BuildError, ConfigError, FmuError
 from ilc_cosim.plants.archive import ArchiveLimits
+from ilc_cosim.plants.closing import ClosesOnExit
 from ilc_cosim.plants.fmu_handles import NativeInterface, read_fmu_description, status_name
 from ilc_cosim.plants.fmu_plant import FmuPlant
 from ilc_cosim.plants.ssp import SystemDescription, open_ssp
@@ -78,7 +79,7 @@ class _Comp:
     feedthrough: bool
 
 
-class SystemPlant:
+class SystemPlant(ClosesOnExit):
     """A plant made of FMUs connected by an SSP system description.
 
     Parameters
@@ -492,14 +493,3 @@ class SystemPlant:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
 
-    def __enter__(self) -> SystemPlant:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:  # pragma: no cover - safety net
-        try:
-            self.close()
-        except Exception:
-            pass
