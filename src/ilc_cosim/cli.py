@@ -330,17 +330,17 @@ def _init_text(name: str) -> str:
     """The paper experiment as a template named ``name``: a neutral header and
     description, no comment that states a result (the analysis of an edited file may
     say otherwise); the inline comments that say what a key is stay."""
-    import json
     import re
 
     from ilc_cosim.config import paper_toml_text
+    from ilc_cosim.config_writer import toml_string
 
     lines = [line for line in paper_toml_text().splitlines() if not line.lstrip()
              .startswith("#")]
     text = "\n".join(lines) + "\n"
-    text = re.sub(r'(?m)^name = ".*"$', lambda _: f"name = {json.dumps(name)}", text, count=1)
+    text = re.sub(r'(?m)^name = ".*"$', lambda _: f"name = {toml_string(name)}", text, count=1)
     text = re.sub(r'(?m)^description = ".*"$', lambda _: (
-        f"description = {json.dumps(f'experiment {name}, started from the paper template')}"),
+        f"description = {toml_string(f'experiment {name}, started from the paper template')}"),
         text, count=1)
     text = re.sub(r"\s*\(peak need [^)]*\)", "", text)
     header = (f"# Experiment {name!r}, written by `ilc-cosim init` from the paper's template\n"

@@ -8,14 +8,32 @@ chose what it chose).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 
 from ilc_cosim.config import ExperimentConfig, PlantConfig
 from ilc_cosim.learning import FixedGains, LearningLaw, SelfLearningGains
 
-__all__ = ["experiment_toml"]
+__all__ = ["experiment_toml", "toml_string"]
+
+
+_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+            "\r": "\\r"}
+
+
+def toml_string(text: str) -> str:
+    """``text`` as a TOML basic string. Not ``json.dumps``: JSON writes a character
+    beyond U+FFFF as a surrogate pair (``\\ud81c\\udc00``), which TOML refuses, and
+    leaves DEL (U+007F) raw, which TOML requires escaped."""
+    out = []
+    for ch in text:
+        if ch in _ESCAPES:
+            out.append(_ESCAPES[ch])
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04X}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
 
 
 def _value(v: object) -> str:
@@ -28,7 +46,7 @@ def _value(v: object) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(v)
     if isinstance(v, str):
-        return json.dumps(v)
+        return toml_string(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     raise TypeError(f"experiment_toml: cannot write {type(v).__name__} {v!r}")
@@ -44,7 +62,7 @@ def _number_or_array(v: object) -> str:
 def _key(name: str) -> str:
     """A TOML key: bare when it can be (``q1``), quoted otherwise (``"arm.q1"``)."""
     bare = name.replace("_", "a").replace("-", "a")
-    return name if bare.isalnum() and bare.isascii() else json.dumps(name)
+    return name if bare.isalnum() and bare.isascii() else toml_string(name)
 
 
 def _comment(text: str | None) -> list[str]:
@@ -141,7 +159,7 @@ def experiment_toml(cfg: ExperimentConfig, *, header: str | None = None,
     if ref.csv_path is not None:
         out += ["", "[reference]", f"csv = {_value(ref.csv_path)}"]
     if ref.constants:
-        out += ["", "[reference.constants]"] + [f"{k} = {_value(float(v))}"
+        out += ["", "[reference.constants]"] + [f"{_key(k)} = {_value(float(v))}"
                                                  for k, v in ref.constants.items()]
     out += ["", "[reference.signals]"] + [f"{_key(k)} = {_value(v)}" for k, v in
                                           ref.expressions.items()]

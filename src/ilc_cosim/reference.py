@@ -163,6 +163,9 @@ class Reference:
                 + ("both" if self.expressions else "neither")
             )
         for name, value in self.constants.items():
+            if not (isinstance(name, str) and name.isidentifier()):
+                raise ConfigError(f"{self.source}: constant {name!r}: expected a name an "
+                                  "expression can use (a letter or _, then letters, digits, _)")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
                 math.isfinite(value)
             ):

@@ -177,3 +177,37 @@ def test_array_parameters_survive_the_toml_writer_and_an_empty_array_is_refused(
     with pytest.raises(ConfigError, match=r"plant\.parameters\.m_pl: expected a number or "
                                           r"a non-empty list"):
         parse_experiment(data, "arrays.toml")
+
+
+@pytest.mark.parametrize("text", ["\U00017000", "a\x7fb", "tab\tquote\"back\\slash\x01",
+                                  "Gr\u00fc\u00dfe \u2016T\u2016"])
+def test_any_text_survives_the_toml_writer(text: str) -> None:
+    """Hypothesis found a name beyond U+FFFF that the writer (json.dumps) wrote as a
+    surrogate pair, which tomllib refuses; DEL must be escaped too."""
+    import tomllib
+
+    from ilc_cosim.config import builtin_toml_text, parse_experiment
+    from ilc_cosim.config_writer import experiment_toml, toml_string
+
+    assert tomllib.loads(f"k = {toml_string(text)}") == {"k": text}
+    assert tomllib.loads(f"{toml_string(text)} = 1") == {text: 1}  # as a quoted key
+    data = tomllib.loads(builtin_toml_text("paper-literal"))
+    data["description"] = text
+    data["name"] = "\U00017000"  # a letter beyond U+FFFF: a valid name
+    cfg = parse_experiment(data, "names.toml")
+    assert parse_experiment(tomllib.loads(experiment_toml(cfg)), "names.toml") == cfg
+
+
+def test_a_reference_constant_must_be_a_name_expressions_can_use() -> None:
+    """Hypothesis found ``"" = 0`` in [reference.constants]: accepted, then written back
+    as `` = 0.0``; no expression can use such a constant."""
+    import tomllib
+
+    from ilc_cosim.config import builtin_toml_text, parse_experiment
+
+    for bad in ("", "2pi", "link length"):
+        data = tomllib.loads(builtin_toml_text("paper-literal"))
+        data["reference"]["constants"][bad] = 0
+        with pytest.raises(ConfigError, match=rf"constant {bad!r}: expected a name an "
+                                              "expression can use"):
+            parse_experiment(data, "c.toml")
