@@ -27,6 +27,7 @@ from pathlib import Path
 import pytest
 from checkout_guard import checkout_state, checkout_writes
 from fmu_testing import binary_member, compile_fmu_library, zip_fmu
+from hypothesis import settings
 from hypothesis.configuration import set_hypothesis_home_dir
 
 THIRDPARTY = Path(__file__).parent / "data" / "thirdparty"
@@ -34,6 +35,13 @@ REPO = Path(__file__).resolve().parents[1]
 
 # Hypothesis' example database and caches (default: .hypothesis/ in the working folder)
 set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "ilc-cosim-hypothesis")
+
+# The same examples in every run of the suite (CI judges a commit, not a draw of the
+# random generator); ILC_HYPOTHESIS=explore draws new ones, to look for new bugs (how the
+# surrogate-pair and empty-constant bugs of the TOML writer were found)
+settings.register_profile("suite", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile("explore" if os.environ.get("ILC_HYPOTHESIS") == "explore" else "suite")
 
 
 def pytest_configure(config: pytest.Config) -> None:
